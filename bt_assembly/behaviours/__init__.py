@@ -1,0 +1,1 @@
+"""Node families: one module each (composites, decorators, basic leaves, blackboard leaves)."""

@@ -1,0 +1,233 @@
+"""The ``bt-assembly`` command line.
+
+Every user error (invalid tree file, unknown plugin, bad argument) prints one line per problem
+to stderr and exits non-zero without a traceback. Exit codes: 0 success, 1 the tree failed,
+2 invalid input, 3 the tick limit was reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .console import ConsolePrinter
+from .errors import BtAssemblyError, TreeError
+from .plugins import KINDS, Registry, load_registry
+from .resources import resolve_tree
+from .runlog import JsonlLog, read_log
+from .runner import Runner
+from .tree.builder import Substitution
+from .tree.loader import load_tree
+from .tree.reference import markdown
+from .tree.schema import tree_schema
+
+
+def _registry(args: argparse.Namespace) -> Registry:
+    return load_registry(args.plugins)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    registry = _registry(args)
+    failed = 0
+    for argument in args.files:
+        try:
+            spec = load_tree(resolve_tree(argument), registry)
+        except TreeError as error:
+            failed += 1
+            for diagnostic in error.diagnostics:
+                print(diagnostic, file=sys.stderr)
+            continue
+        except BtAssemblyError as error:
+            failed += 1
+            print(f"{argument}: {error}", file=sys.stderr)
+            continue
+        if not args.quiet:
+            count = sum(1 for _ in spec.nodes())
+            print(f"{argument}: ok ({count} nodes)")
+    return 2 if failed else 0
+
+
+def cmd_nodes(args: argparse.Namespace) -> int:
+    catalogue = _registry(args).catalogue
+    if args.json:
+        print(json.dumps([t.to_dict() for t in catalogue], indent=2))
+    elif args.markdown:
+        print(markdown(catalogue), end="")
+    else:
+        for node_type in catalogue:
+            print(f"{node_type.name}  [{node_type.kind.value}, {node_type.plugin}]  "
+                  f"{node_type.summary}")
+            for p in node_type.params:
+                default = "required" if p.required else f"default {json.dumps(p.default)}"
+                print(f"    {p.name}: {p.describe_type()}, {default} -- {p.description}")
+            for label, keys in (("reads", node_type.reads), ("writes", node_type.writes)):
+                for key in keys:
+                    print(f"    {label} {key.describe()} -- {key.description}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    text = json.dumps(tree_schema(_registry(args)), indent=2) + "\n"
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    registry = _registry(args)
+    infos = sorted(registry.plugins.values(), key=lambda i: i.name)
+    if args.json:
+        print(json.dumps([i.to_dict() for i in infos], indent=2))
+        return 0
+    for info in infos:
+        origin = f"{info.distribution} {info.version}".strip() or "in-process"
+        print(f"{info.name}  ({origin})  {info.status}")
+        if info.error:
+            print(f"    error: {info.error}")
+        for kind in KINDS:
+            if info.provides.get(kind):
+                print(f"    {kind}: {', '.join(sorted(info.provides[kind]))}")
+    return 0
+
+
+def _stepper(printer: ConsolePrinter):
+    state = {"on": True}
+
+    def step(record: dict[str, Any]) -> None:
+        if not state["on"]:
+            return
+        try:
+            input("[Enter] next tick, Ctrl-D to run to the end ")
+        except EOFError:
+            state["on"] = False
+            printer.print()
+
+    return step
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    registry = _registry(args)
+    spec = load_tree(resolve_tree(args.tree), registry)
+    substitutions = [Substitution.parse(s) for s in args.substitute]
+    printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
+                             color=sys.stdout.isatty())
+    observers: list[Any] = [printer]
+    if args.log:
+        observers.append(JsonlLog(args.log))
+    runner = Runner(spec, registry, seed=args.seed, substitutions=substitutions,
+                    observers=observers)
+    result = runner.run(args.max_ticks, step=_stepper(printer) if args.step else None)
+    if args.log:
+        print(f"run log: {args.log}")
+    return result.exit_code
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
+                             color=sys.stdout.isatty())
+    handlers = {"header": printer.on_start, "tick": printer.on_tick, "end": printer.on_end}
+    outcome = None
+    for record in read_log(args.log):
+        handler = handlers.get(record["type"])
+        if handler is not None:
+            handler(record)
+        if record["type"] == "end":
+            outcome = record["outcome"]
+    return {"SUCCESS": 0, "FAILURE": 1, "TICK_LIMIT": 3}.get(outcome, 0)
+
+
+def _display_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--verbose", action="store_true",
+                        help="draw the tree on every tick, not only when a status changed")
+    parser.add_argument("--quiet", action="store_true", help="print events and the outcome only")
+    parser.add_argument("--ascii", action="store_true", help="ascii symbols instead of unicode")
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bt-assembly",
+        description="Behavior trees for autonomous robot assembly with slip-aware grasping.",
+    )
+    parser.add_argument("--version", action="version", version=f"bt-assembly {__version__}")
+    parser.add_argument("--plugins", metavar="NAMES", default=None,
+                        help="comma-separated plugins to load ('builtin' = bt-assembly's own); "
+                        "default: $BT_ASSEMBLY_PLUGINS, else all installed")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("validate", help="check tree files; exit 2 if any is invalid")
+    p.add_argument("files", nargs="+", metavar="FILE", help="tree files or built-in tree names")
+    p.add_argument("--quiet", action="store_true", help="print problems only")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("nodes", help="list the node types with their parameters")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--json", action="store_true", help="machine-readable")
+    group.add_argument("--markdown", action="store_true", help="the README's reference section")
+    p.set_defaults(func=cmd_nodes)
+
+    p = sub.add_parser("schema", help="write the JSON Schema of tree files")
+    p.add_argument("--out", metavar="FILE", help="write here instead of stdout")
+    p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("plugins", help="list plugins, what they provide, and broken ones")
+    p.add_argument("--json", action="store_true", help="machine-readable")
+    p.set_defaults(func=cmd_plugins)
+
+    p = sub.add_parser("run", help="run a tree tick by tick")
+    p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
+    p.add_argument("--max-ticks", type=_non_negative, default=10_000, metavar="N",
+                   help="stop with exit code 3 after N ticks (default 10000)")
+    p.add_argument("--seed", type=_non_negative, default=0, metavar="N", help="episode seed")
+    p.add_argument("--step", action="store_true", help="wait for Enter between ticks")
+    p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
+    p.add_argument("--substitute", action="append", default=[], metavar="PATTERN=STATUS",
+                   help="replace nodes whose path matches the glob by scripted statuses, "
+                   "e.g. '*/push=failure,success' (repeatable)")
+    _display_options(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("replay", help="print a run again from its JSONL log")
+    p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
+    _display_options(p)
+    p.set_defaults(func=cmd_replay)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``bt-assembly`` command."""
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except TreeError as error:
+        for diagnostic in error.diagnostics:
+            print(diagnostic, file=sys.stderr)
+        return error.exit_code
+    except BtAssemblyError as error:
+        print(f"bt-assembly: error: {error}", file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print("bt-assembly: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

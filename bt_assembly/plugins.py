@@ -1,0 +1,312 @@
+"""Finding, loading and checking plugins; the registry of everything they provide.
+
+Plugins come from the ``bt_assembly.plugins`` entry-point group (the built-ins in ``plugins/``
+included, so the path users take is the path tested every day). Each is registered with a
+:class:`pluggy.PluginManager` against :mod:`bt_assembly.hookspecs`, then each of its hooks is
+called with a checking ``register`` callback. A plugin that fails to import, has a malformed hook,
+raises, or registers something invalid is recorded as *broken* with the reason; whatever it had
+registered is withdrawn and the other plugins are unaffected.
+
+The environment variable ``BT_ASSEMBLY_PLUGINS`` (or the CLI's ``--plugins``) restricts which
+plugins load: a comma-separated list of plugin names, where ``builtin`` stands for all of
+bt-assembly's own. Unset, every installed plugin loads.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import pluggy
+
+from . import hookspecs
+from .behaviour import Behaviour
+from .errors import UsageError, available, did_you_mean
+from .protocols import REQUIRED_METHODS
+from .tree.catalogue import Catalogue, NodeType, leaf_type
+from .tree.params import Param
+
+ENTRY_POINT_GROUP = "bt_assembly.plugins"
+ENV_VAR = "BT_ASSEMBLY_PLUGINS"
+DISTRIBUTION = "bt-assembly"
+
+#: Plugin kinds and the hook that registers each.
+KINDS: dict[str, str] = {
+    "nodes": "bt_assembly_register_nodes",
+    "slip_detectors": "bt_assembly_register_slip_detectors",
+    "block_detectors": "bt_assembly_register_block_detectors",
+    "scenes": "bt_assembly_register_scenes",
+    "observers": "bt_assembly_register_observers",
+}
+
+#: Roles a tree file's ``plugins:`` section may fill: role -> (kind, whether it takes a list).
+ROLES: dict[str, tuple[str, bool]] = {
+    "slip_detector": ("slip_detectors", False),
+    "vision": ("block_detectors", False),
+    "observers": ("observers", True),
+}
+
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class Registration:
+    """One thing a plugin registered.
+
+    Attributes:
+        kind: one of :data:`KINDS`.
+        name: the name tree files use.
+        factory: the registered class or callable (a :class:`NodeType` for nodes).
+        plugin: the registering plugin's name.
+    """
+
+    kind: str
+    name: str
+    factory: Any
+    plugin: str
+
+    @property
+    def params(self) -> tuple[Param, ...] | None:
+        """Declared parameters of the factory, or None when it declares none."""
+        declared = getattr(self.factory, "PARAMS", None)
+        return tuple(declared) if declared is not None else None
+
+    @property
+    def summary(self) -> str:
+        doc = (getattr(self.factory, "description", None) or self.factory.__doc__ or "").strip()
+        return doc.splitlines()[0] if doc else ""
+
+
+@dataclass
+class PluginInfo:
+    """What is known about one plugin.
+
+    Attributes:
+        name: the entry-point (or registration) name.
+        distribution: the installed distribution that provides it.
+        version: that distribution's version.
+        module: the entry point's target.
+        status: ``ok``, ``broken`` or ``disabled`` (excluded by ``BT_ASSEMBLY_PLUGINS``).
+        error: why it is broken.
+        provides: kind -> names registered.
+    """
+
+    name: str
+    distribution: str = ""
+    version: str = ""
+    module: str = ""
+    status: str = "ok"
+    error: str = ""
+    provides: dict[str, list[str]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "distribution": self.distribution,
+            "version": self.version,
+            "module": self.module,
+            "status": self.status,
+            "error": self.error,
+            "provides": self.provides,
+        }
+
+
+class RegistrationError(Exception):
+    """Raised by the ``register`` callback for an invalid registration."""
+
+
+class Registry:
+    """Every plugin and everything they registered.
+
+    Build it with :func:`load_registry`. Lookups by kind and name raise
+    :class:`~bt_assembly.errors.UsageError` with the available names and a suggestion.
+    """
+
+    def __init__(self) -> None:
+        self.plugins: dict[str, PluginInfo] = {}
+        self.entries: dict[str, dict[str, Registration]] = {kind: {} for kind in KINDS}
+        self.catalogue = Catalogue()
+        self.manager = pluggy.PluginManager(hookspecs.PROJECT)
+        self.manager.add_hookspecs(hookspecs)
+
+    def names(self, kind: str) -> list[str]:
+        """Names registered for ``kind``, sorted."""
+        return sorted(self.entries[kind])
+
+    def get(self, kind: str, name: str) -> Registration:
+        """The registration of ``name`` for ``kind``.
+
+        Raises:
+            UsageError: unknown name, with the available names.
+        """
+        try:
+            return self.entries[kind][name]
+        except KeyError:
+            names = self.entries[kind]
+            label = kind.rstrip("s").replace("_", " ")
+            raise UsageError(
+                f"unknown {label} '{name}'{did_you_mean(name, names)}; {available(names)}"
+            ) from None
+
+    # -- loading ---------------------------------------------------------------------------
+
+    def add_plugin(self, name: str, plugin: object, info: PluginInfo) -> None:
+        """Register ``plugin`` (a module or object with hook implementations) under ``name``."""
+        self.plugins[name] = info
+        try:
+            self.manager.register(plugin, name=name)
+        except (pluggy.PluginValidationError, ValueError) as error:
+            self._mark_broken(info, f"invalid hook implementation: {error}")
+            return
+        staged: list[Registration] = []
+        try:
+            for kind, hook_name in KINDS.items():
+                hook = getattr(self.manager.hook, hook_name)
+                for impl in hook.get_hookimpls():
+                    if impl.plugin_name != name:
+                        continue
+                    register = self._register_callback(kind, name, staged)
+                    arguments = {"register": register}
+                    impl.function(*[arguments[a] for a in impl.argnames])
+        except RegistrationError as error:
+            self._mark_broken(info, str(error))
+            return
+        except Exception as error:  # a plugin's bug must never take the host down
+            self._mark_broken(info, f"{type(error).__name__} while registering: {error}")
+            return
+        for registration in staged:
+            self.entries[registration.kind][registration.name] = registration
+            info.provides.setdefault(registration.kind, []).append(registration.name)
+            if registration.kind == "nodes":
+                self.catalogue.types[registration.name] = registration.factory
+
+    def _mark_broken(self, info: PluginInfo, reason: str) -> None:
+        info.status = "broken"
+        info.error = reason.splitlines()[0] if reason else "unknown error"
+        if self.manager.has_plugin(info.name):
+            self.manager.unregister(name=info.name)
+
+    def _register_callback(self, kind: str, plugin: str, staged: list[Registration]):
+        def register(name: str, factory: Any) -> None:
+            if not isinstance(name, str) or not _NAME.match(name):
+                raise RegistrationError(
+                    f"invalid {kind} name {name!r}: use lower_case letters, digits and '_'"
+                )
+            taken = self.entries[kind].get(name) or next(
+                (r for r in staged if r.kind == kind and r.name == name), None
+            )
+            if taken is not None:
+                raise RegistrationError(
+                    f"{kind} name '{name}' is already registered by plugin '{taken.plugin}'"
+                )
+            staged.append(Registration(kind, name, _checked_factory(kind, name, factory, plugin),
+                                       plugin))
+
+        return register
+
+
+def _checked_factory(kind: str, name: str, factory: Any, plugin: str) -> Any:
+    """Validate a factory for ``kind``; nodes are normalised to :class:`NodeType`."""
+    if kind == "nodes":
+        if isinstance(factory, NodeType):
+            return NodeType(**{**factory.__dict__, "name": name, "plugin": plugin})
+        if isinstance(factory, type) and issubclass(factory, Behaviour):
+            return leaf_type(name, factory, plugin=plugin)
+        raise RegistrationError(
+            f"node '{name}': expected a bt_assembly.Behaviour subclass or a NodeType, "
+            f"got {factory!r}"
+        )
+    if not callable(factory):
+        raise RegistrationError(f"{kind} '{name}': factory {factory!r} is not callable")
+    missing = [m for m in REQUIRED_METHODS.get(kind, ()) if not callable(getattr(factory, m, None))]
+    if missing:
+        raise RegistrationError(
+            f"{kind} '{name}': {getattr(factory, '__name__', factory)!r} lacks "
+            f"{', '.join(missing)} required by the protocol"
+        )
+    declared = getattr(factory, "PARAMS", None)
+    if declared is not None and not all(isinstance(p, Param) for p in declared):
+        raise RegistrationError(f"{kind} '{name}': PARAMS must be a tuple of bt_assembly.Param")
+    return factory
+
+
+def _allowed_names(spec: str | None, entry_points: Iterable[importlib.metadata.EntryPoint]):
+    if spec is None or spec.strip() in ("", "all"):
+        return None
+    eps = list(entry_points)
+    known = {ep.name for ep in eps}
+    allowed: set[str] = set()
+    for token in (t.strip() for t in spec.split(",")):
+        if not token:
+            continue
+        if token == "builtin":
+            allowed |= {ep.name for ep in eps if _distribution(ep)[0] == DISTRIBUTION}
+        elif token in known:
+            allowed.add(token)
+        else:
+            raise UsageError(
+                f"{ENV_VAR} names unknown plugin '{token}'{did_you_mean(token, known)}; "
+                f"{available(known | {'builtin'})}"
+            )
+    return allowed
+
+
+def _distribution(ep: importlib.metadata.EntryPoint) -> tuple[str, str]:
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return "", ""
+    return dist.metadata["Name"] or "", dist.version or ""
+
+
+def load_registry(
+    plugins: str | None = None,
+    *,
+    extra: Iterable[tuple[str, object]] = (),
+) -> Registry:
+    """Load the installed plugins and return the :class:`Registry`.
+
+    Args:
+        plugins: which plugins to load (see the module docstring); defaults to the
+            ``BT_ASSEMBLY_PLUGINS`` environment variable, and to all when that is unset.
+        extra: ``(name, plugin)`` pairs registered in addition, in process (tests, notebooks).
+
+    Raises:
+        UsageError: when ``plugins`` names a plugin that is not installed.
+    """
+    if plugins is None:
+        plugins = os.environ.get(ENV_VAR)
+    entry_points = list(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
+    allowed = _allowed_names(plugins, entry_points)
+    registry = Registry()
+    seen: dict[str, str] = {}
+    # built-ins first so that their names win a clash with a third party's
+    entry_points.sort(key=lambda ep: (_distribution(ep)[0] != DISTRIBUTION, ep.name))
+    for ep in entry_points:
+        dist_name, version = _distribution(ep)
+        info = PluginInfo(name=ep.name, distribution=dist_name, version=version, module=ep.value)
+        if ep.name in seen:
+            if seen[ep.name] != dist_name:
+                info.status = "broken"
+                info.error = f"plugin name '{ep.name}' is already used by '{seen[ep.name]}'"
+                registry.plugins[f"{ep.name} ({dist_name})"] = info
+            continue
+        seen[ep.name] = dist_name
+        if allowed is not None and ep.name not in allowed:
+            info.status = "disabled"
+            registry.plugins[ep.name] = info
+            continue
+        try:
+            module = ep.load()
+        except Exception as error:  # an import failure must never take the host down
+            info.status = "broken"
+            info.error = f"import failed: {type(error).__name__}: {error}".splitlines()[0]
+            registry.plugins[ep.name] = info
+            continue
+        registry.add_plugin(ep.name, module, info)
+    for name, plugin in extra:
+        registry.add_plugin(name, plugin, PluginInfo(name=name, module=repr(plugin)))
+    return registry

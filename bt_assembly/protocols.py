@@ -1,0 +1,165 @@
+"""The contracts that plugins implement: slip detectors, block detectors, worlds, observers.
+
+These are :class:`typing.Protocol` classes, so a plugin needs no base class: the registry checks
+that a registered factory has the required methods and names the plugin and the missing method
+when it does not. The data classes here are what crosses the plugin boundary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class SlipDetector(Protocol):
+    """Classifies windows of fingertip normal force as slip or no slip.
+
+    A window is the last ``window_size`` samples of the 20 Hz load-cell stream, in newtons.
+    Batch use trains and evaluates on arrays of windows; streaming use feeds one sample per
+    control period and is what the slip guard calls on every tick.
+
+    Attributes:
+        window_size: samples per window (the paper uses 20).
+        threshold: probability at or above which a window is flagged as slip.
+    """
+
+    window_size: int
+    threshold: float
+
+    def fit(self, windows: np.ndarray, labels: np.ndarray) -> None:
+        """Train on ``windows`` of shape (n, window_size) and 0/1 ``labels`` of shape (n,)."""
+
+    def predict_proba(self, windows: np.ndarray) -> np.ndarray:
+        """Slip probability of each window: shape (n, window_size) -> (n,), values in [0, 1]."""
+
+    def reset(self) -> None:
+        """Forget the streaming history (called when a new grasp starts)."""
+
+    def update(self, force_n: float) -> float:
+        """Feed one sample; return the slip probability of the latest window.
+
+        Returns NaN until ``window_size`` samples have been seen since :meth:`reset`.
+        """
+
+    def save(self, path: str | Path) -> None:
+        """Write the trained detector to ``path`` in a format that cannot execute code."""
+
+    @classmethod
+    def load(cls, path: str | Path) -> SlipDetector:
+        """Read a detector written by :meth:`save`; must not execute code from the file."""
+
+
+@dataclass(frozen=True)
+class OrientedBox:
+    """An oriented bounding box in image pixels.
+
+    Attributes:
+        center_px: (u, v) of the box center.
+        size_px: (long side, short side).
+        angle_rad: angle of the long side from the image's +u axis, in [0, pi).
+    """
+
+    center_px: tuple[float, float]
+    size_px: tuple[float, float]
+    angle_rad: float
+
+
+@dataclass(frozen=True)
+class BlockPose:
+    """A block's pose on the table, in the world frame.
+
+    Attributes:
+        position_m: (x, y, z) of the block's center.
+        yaw_rad: rotation of the long axis about world z, in [-pi/2, pi/2) (180-degree symmetric).
+    """
+
+    position_m: tuple[float, float, float]
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected block.
+
+    Attributes:
+        color: the class name (``black``, ``blue``, ...).
+        confidence: detector confidence in [0, 1].
+        box: the oriented box in the image, or None for detectors that do not use images.
+        pose: the estimated pose, or None when it could not be estimated.
+    """
+
+    color: str
+    confidence: float
+    box: OrientedBox | None = None
+    pose: BlockPose | None = None
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One RGB-D capture with its camera model.
+
+    Attributes:
+        rgb: uint8 array (height, width, 3).
+        depth_m: float32 array (height, width), metres along the optical axis; 0 or NaN = hole.
+        intrinsics: 3x3 pinhole matrix K, in pixels.
+        world_from_camera: 4x4 pose of the camera frame (OpenCV convention: x right, y down,
+            z forward) in the world frame.
+    """
+
+    rgb: np.ndarray
+    depth_m: np.ndarray
+    intrinsics: np.ndarray
+    world_from_camera: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class BlockDetector(Protocol):
+    """Finds the colored blocks in an RGB-D frame (the paper's YOLOv8-OBB stage)."""
+
+    def detect(self, frame: CameraFrame) -> list[Detection]:
+        """Return the blocks seen in ``frame``, best first within each color."""
+
+
+@runtime_checkable
+class World(Protocol):
+    """A simulated scene that a tree runs against, one control period per tick."""
+
+    def reset(self, seed: int) -> None:
+        """Start a new episode, randomized from ``seed``."""
+
+    def step(self, period_s: float) -> None:
+        """Advance the simulation by one control period."""
+
+    def close(self) -> None:
+        """Release resources (renderers, files)."""
+
+
+@runtime_checkable
+class TickObserver(Protocol):
+    """Receives every tick of a run (loggers, live plots, metrics).
+
+    Observers must not change the tree or the world; an observer that raises is reported and
+    detached, and the run goes on.
+    """
+
+    def on_start(self, header: dict[str, Any]) -> None:
+        """Called once before the first tick with the run header (tree definition, seed)."""
+
+    def on_tick(self, record: dict[str, Any]) -> None:
+        """Called after every tick with the tick record (see :mod:`bt_assembly.runlog`)."""
+
+    def on_end(self, summary: dict[str, Any]) -> None:
+        """Called once when the run ends, with the outcome."""
+
+
+#: Methods each plugin kind's factory must provide (checked on registration).
+REQUIRED_METHODS: dict[str, tuple[str, ...]] = {
+    "slip_detectors": ("fit", "predict_proba", "reset", "update", "save", "load"),
+    "block_detectors": ("detect",),
+    "observers": ("on_start", "on_tick", "on_end"),
+}

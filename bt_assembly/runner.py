@@ -1,0 +1,245 @@
+"""Run a tree tick by tick against its world, with observers watching every tick.
+
+One tick is one control period (``tick_period_s``, 50 ms by default: the load cell's 20 Hz):
+
+1. the tree is ticked once (behaviours read sensors and set arm and gripper targets);
+2. the world, if the tree has a scene, advances by one period;
+3. the clock advances and a tick record (status changes, blackboard changes, events) is sent
+   to every observer.
+
+The run ends when the root reaches SUCCESS or FAILURE, or at the tick limit.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+
+from . import __version__
+from .context import RunContext, SimClock
+from .errors import PluginError
+from .plugins import Registry
+from .runlog import FORMAT, json_safe
+from .tree.builder import BuiltTree, Substitution, build_tree
+from .tree.spec import PluginChoice, TreeSpec
+
+logger = logging.getLogger("bt_assembly.runner")
+
+#: Outcome names, and the exit codes ``bt-assembly run`` uses for them.
+EXIT_CODES = {"SUCCESS": 0, "FAILURE": 1, "TICK_LIMIT": 3}
+
+
+@dataclass
+class RunResult:
+    """How a run ended.
+
+    Attributes:
+        outcome: ``SUCCESS``, ``FAILURE`` or ``TICK_LIMIT``.
+        ticks: ticks executed.
+        time_s: simulated time at the end.
+        faults: the fault events (exceptions contained in nodes).
+    """
+
+    outcome: str
+    ticks: int
+    time_s: float
+    faults: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_CODES[self.outcome]
+
+
+def _instantiate(registry: Registry, choice: PluginChoice) -> Any:
+    factory = registry.get(choice.kind, choice.name).factory
+    try:
+        return factory(**choice.params)
+    except Exception as error:
+        plugin = registry.get(choice.kind, choice.name).plugin
+        raise PluginError(
+            f"{choice.location}: {choice.role} '{choice.name}' (plugin '{plugin}') failed to "
+            f"start: {type(error).__name__}: {error}".splitlines()[0]
+        ) from None
+
+
+class Runner:
+    """Runs one episode of a tree.
+
+    Args:
+        spec: the validated tree.
+        registry: the loaded plugins.
+        seed: the episode's seed (world randomization, behaviours' ``context.rng``).
+        substitutions: nodes to replace by scripted leaves.
+        observers: extra tick observers (console, log file), beside the tree file's own.
+        record_blackboard: include blackboard changes in tick records.
+
+    Example:
+        .. code-block:: python
+
+            runner = Runner(load_tree("trees/demo.yaml", registry), registry, seed=1)
+            result = runner.run(max_ticks=1000)
+    """
+
+    def __init__(
+        self,
+        spec: TreeSpec,
+        registry: Registry,
+        *,
+        seed: int = 0,
+        substitutions: Iterable[Substitution] = (),
+        observers: Iterable[Any] = (),
+        record_blackboard: bool = True,
+    ):
+        self.spec = spec
+        self.registry = registry
+        self.seed = seed
+        self.substitutions = list(substitutions)
+        self.record_blackboard = record_blackboard
+        self.context = RunContext(clock=SimClock(period_s=spec.tick_period_s), seed=seed,
+                                  rng=np.random.default_rng(seed))
+        self.observers = list(observers)
+        self.tree: BuiltTree | None = None
+        self._statuses: dict[str, str] = {}
+        self._feedback: dict[str, str] = {}
+        self._blackboard: dict[str, str] = {}
+        self._faults: list[dict[str, Any]] = []
+        self._started = False
+
+    # -- lifecycle -----------------------------------------------------------------------
+
+    def start(self) -> dict[str, Any]:
+        """Create the world and plugins, build the tree and notify observers. Returns the header.
+
+        Raises:
+            PluginError: when a chosen plugin or the scene fails to start.
+            UsageError: when a substitution matches no node.
+        """
+        py_trees.blackboard.Blackboard.clear()
+        for role, choices in self.spec.plugins.items():
+            instances = [_instantiate(self.registry, c) for c in choices]
+            if role == "observers":
+                self.observers.extend(instances)
+            else:
+                self.context.services[role] = instances[0]
+        if self.spec.scene is not None:
+            world = _instantiate(self.registry, self.spec.scene)
+            world.reset(self.seed)
+            self.context.world = world
+        for key, value in self.spec.blackboard.items():
+            py_trees.blackboard.Blackboard.set(f"/{key}", value)
+        self.tree = build_tree(self.spec, self.registry, self.context, self.substitutions)
+        self._statuses = {path: "INVALID" for path in self.tree.nodes}
+        self._blackboard = self._encoded_blackboard() if self.record_blackboard else {}
+        header = {
+            "type": "header",
+            "format": FORMAT,
+            "version": __version__,
+            "seed": self.seed,
+            "substitutions": [{"pattern": s.pattern, "script": s.script}
+                              for s in self.substitutions],
+            "tree": self.spec.to_dict(),
+            "skeleton": self.tree.skeleton(),
+            "blackboard": {k: json.loads(v) for k, v in self._blackboard.items()},
+        }
+        self._started = True
+        self._notify("on_start", header)
+        return header
+
+    def close(self) -> None:
+        """Release the world."""
+        world = self.context.world
+        if world is not None:
+            world.close()
+            self.context.world = None
+
+    # -- ticking -------------------------------------------------------------------------
+
+    def tick(self) -> dict[str, Any]:
+        """Tick the tree once, step the world, and return the tick record."""
+        assert self.tree is not None, "call start() first"
+        clock = self.context.clock
+        self.context.events.clear()
+        self.tree.root.tick_once()
+        if self.context.world is not None:
+            self.context.world.step(clock.period_s)
+        changed, feedback = {}, {}
+        for path, node in self.tree.nodes.items():
+            status = node.status.name
+            if self._statuses[path] != status:
+                self._statuses[path] = status
+                changed[path] = status
+            message = node.feedback_message or ""
+            if self._feedback.get(path, "") != message:
+                self._feedback[path] = message
+                feedback[path] = message
+        events = [json_safe(e) for e in self.context.events]
+        self._faults.extend(e for e in events if e["kind"] == "fault")
+        record = {
+            "type": "tick",
+            "tick": clock.tick,
+            "time_s": round(clock.time_s, 9),
+            "status": self.tree.root.status.name,
+            "changed": changed,
+            "feedback": feedback,
+            "blackboard": self._blackboard_changes() if self.record_blackboard else {},
+            "events": events,
+        }
+        clock.tick += 1
+        self._notify("on_tick", record)
+        return record
+
+    def run(self, max_ticks: int = 10_000, *, step: Any = None) -> RunResult:
+        """Tick until SUCCESS, FAILURE or ``max_ticks``; the world is closed at the end.
+
+        Args:
+            max_ticks: the tick limit.
+            step: called with each tick record before the next tick (``--step`` waits there).
+        """
+        if not self._started:
+            self.start()
+        outcome = "TICK_LIMIT"
+        try:
+            for _ in range(max_ticks):
+                record = self.tick()
+                if record["status"] in (Status.SUCCESS.name, Status.FAILURE.name):
+                    outcome = record["status"]
+                    break
+                if step is not None:
+                    step(record)
+        finally:
+            self.close()
+        result = RunResult(outcome, self.context.clock.tick, self.context.clock.time_s,
+                           list(self._faults))
+        self._notify("on_end", {"type": "end", "outcome": result.outcome, "ticks": result.ticks,
+                                "time_s": round(result.time_s, 9), "faults": len(result.faults)})
+        return result
+
+    # -- helpers -------------------------------------------------------------------------
+
+    def _encoded_blackboard(self) -> dict[str, str]:
+        storage = py_trees.blackboard.Blackboard.storage
+        return {key.lstrip("/"): json.dumps(json_safe(value), sort_keys=True)
+                for key, value in storage.items()}
+
+    def _blackboard_changes(self) -> dict[str, Any]:
+        current = self._encoded_blackboard()
+        changes = {key: json.loads(text) for key, text in current.items()
+                   if self._blackboard.get(key) != text}
+        self._blackboard = current
+        return changes
+
+    def _notify(self, method: str, payload: dict[str, Any]) -> None:
+        for observer in list(self.observers):
+            try:
+                getattr(observer, method)(payload)
+            except Exception as error:  # an observer's bug must not stop the run
+                logger.error("observer %r raised in %s and was detached: %s",
+                             observer, method, error)
+                self.observers.remove(observer)

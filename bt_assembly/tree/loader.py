@@ -1,0 +1,531 @@
+"""Load a tree file: parse, expand subtrees and includes, and validate against the catalogue.
+
+Every problem is collected with its file, line and column and raised together as one
+:class:`~bt_assembly.errors.TreeError`, so a user fixes a file in one pass. Nothing in a tree
+file can execute code: YAML is read with the safe loader and only declared parameters are
+accepted.
+
+Tree file format (version 1)::
+
+    version: 1
+    name: assembly
+    scene: none                       # or NAME, or {name: NAME, params: {...}}
+    tick_period_s: 0.05
+    plugins:                          # role -> NAME or {name: NAME, params: {...}}
+      slip_detector: {name: lstm, params: {}}
+    blackboard: {grip_mm: 5.0}        # initial values
+    subtrees:                         # reusable, referenced with `subtree: NAME`
+      recover: {sequence: {memory: true, children: [...]}}
+    root:
+      sequence:
+        memory: true
+        children:
+          - log: {message: "grip {grip_mm} mm"}
+          - subtree: recover
+          - include: {file: other.yaml, subtree: NAME}
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import Diagnostic, TreeError, UsageError, available, did_you_mean
+from ..plugins import ROLES, Registry
+from .catalogue import NodeKind, NodeType
+from .params import KEY_PATTERN, Param, parse_reference, template_keys, type_name
+from .spec import Location, NodeSpec, PluginChoice, TreeSpec
+from .yaml_source import Path as YamlPath
+from .yaml_source import YamlDocument, parse_yaml
+
+FORMAT_VERSION = 1
+TOP_LEVEL_KEYS = (
+    "version", "name", "description", "tick_period_s", "scene", "plugins", "blackboard",
+    "subtrees", "root",
+)
+#: Loader directives: node-like entries expanded at load time, not node types.
+DIRECTIVES = ("subtree", "include")
+
+
+@dataclass
+class _Reference:
+    """A blackboard key a node reads, checked once every writer is known."""
+
+    key: str
+    document: YamlDocument
+    path: YamlPath
+    param: Param | None
+    node_type: str
+
+
+@dataclass
+class _Scope:
+    """The file a node comes from, with that file's named subtrees."""
+
+    document: YamlDocument
+    subtrees: dict[str, Any]
+    directory: Path
+
+
+@dataclass
+class _Loader:
+    registry: Registry
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    references: list[_Reference] = field(default_factory=list)
+    written: set[str] = field(default_factory=set)
+    blackboard: dict[str, Any] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+    include_stack: list[Path] = field(default_factory=list)
+    subtree_stack: list[tuple[str, str]] = field(default_factory=list)
+    scopes: dict[Path, _Scope] = field(default_factory=dict)
+
+    # -- reporting ---------------------------------------------------------------------
+
+    def error(self, document: YamlDocument, path: YamlPath, message: str, *, key: bool = False):
+        self.diagnostics.append(document.diagnostic(path, message, key=key))
+
+    def location(self, document: YamlDocument, path: YamlPath) -> Location:
+        line, column = document.mark(path)
+        return Location(document.file, line, column)
+
+    # -- files ---------------------------------------------------------------------------
+
+    def load_file(self, text: str, file: str, directory: Path, *, main: bool) -> _Scope | None:
+        try:
+            document = parse_yaml(text, file)
+        except TreeError as error:
+            self.diagnostics.extend(error.diagnostics)
+            return None
+        self.files.append(file)
+        self.diagnostics.extend(document.problems)
+        data = document.data
+        if not isinstance(data, dict):
+            self.error(document, (), f"a tree file is a mapping with {', '.join(TOP_LEVEL_KEYS)}"
+                       f"; got {type_name(data)}")
+            return None
+        for key in data:
+            if key not in TOP_LEVEL_KEYS:
+                self.error(document, (key,), f"unknown top-level key '{key}'"
+                           f"{did_you_mean(key, TOP_LEVEL_KEYS)}", key=True)
+        version = data.get("version")
+        if "version" not in data:
+            self.error(document, (), f"missing 'version' (this loader reads version "
+                       f"{FORMAT_VERSION})")
+        elif version != FORMAT_VERSION or isinstance(version, bool):
+            self.error(document, ("version",), f"unsupported version {version!r}; this loader "
+                       f"reads version {FORMAT_VERSION}")
+        for key in ("name", "description"):
+            if key in data and not isinstance(data[key], str):
+                self.error(document, (key,), f"'{key}' expects str, got {type_name(data[key])}")
+        self.read_blackboard(document, data.get("blackboard"), main=main)
+        subtrees = data.get("subtrees", {})
+        if subtrees is None:
+            subtrees = {}
+        if not isinstance(subtrees, dict):
+            self.error(document, ("subtrees",), "'subtrees' maps names to nodes, got "
+                       f"{type_name(subtrees)}")
+            subtrees = {}
+        for name in subtrees:
+            if not KEY_PATTERN.match(name) or "/" in name:
+                self.error(document, ("subtrees", name), f"invalid subtree name '{name}'",
+                           key=True)
+            if name in DIRECTIVES or name in self.registry.catalogue:
+                self.error(document, ("subtrees", name),
+                           f"subtree name '{name}' hides a node type; choose another", key=True)
+        return _Scope(document, subtrees, directory)
+
+    def read_blackboard(self, document: YamlDocument, values: Any, *, main: bool) -> None:
+        if values is None:
+            return
+        if not isinstance(values, dict):
+            self.error(document, ("blackboard",),
+                       f"'blackboard' maps keys to initial values, got {type_name(values)}")
+            return
+        for key, value in values.items():
+            if not KEY_PATTERN.match(key):
+                self.error(document, ("blackboard", key), f"invalid blackboard key '{key}': use "
+                           "letters, digits, '_' and '/' namespaces", key=True)
+                continue
+            if main or key not in self.blackboard:
+                self.blackboard[key] = value
+
+    def include(self, scope: _Scope, raw: Any, path: YamlPath) -> NodeSpec | None:
+        document = scope.document
+        params = {"file": raw} if isinstance(raw, str) else raw
+        if not isinstance(params, dict) or not isinstance(params.get("file"), str):
+            self.error(document, path, "include expects a file name or "
+                       "{file: FILE, subtree: NAME, name: NAME}")
+            return None
+        for key in params:
+            if key not in ("file", "subtree", "name"):
+                self.error(document, (*path, key), f"unknown include parameter '{key}'"
+                           f"{did_you_mean(key, ('file', 'subtree', 'name'))}", key=True)
+        target = (scope.directory / params["file"]).resolve()
+        if target in self.include_stack:
+            chain = " -> ".join(p.name for p in [*self.include_stack, target])
+            self.error(document, path, f"include cycle: {chain}")
+            return None
+        if target not in self.scopes:
+            try:
+                text = target.read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as error:
+                reason = error.strerror if isinstance(error, OSError) else "not UTF-8 text"
+                self.error(document, path, f"cannot include '{params['file']}': {reason}")
+                return None
+            included = self.load_file(text, _display(target), target.parent, main=False)
+            if included is None:
+                return None
+            self.scopes[target] = included
+        included = self.scopes[target]
+        self.include_stack.append(target)
+        try:
+            subtree = params.get("subtree")
+            if subtree is None:
+                if "root" not in included.document.data:
+                    self.error(included.document, (), "included file has no 'root'")
+                    return None
+                node = self.node(included, included.document.data["root"], ("root",))
+            else:
+                node = self.expand_subtree(included, str(subtree), document, path)
+        finally:
+            self.include_stack.pop()
+        if node is not None and isinstance(params.get("name"), str):
+            node.name = params["name"]
+        return node
+
+    # -- nodes ---------------------------------------------------------------------------
+
+    def expand_subtree(self, scope: _Scope, name: str, document: YamlDocument,
+                       path: YamlPath) -> NodeSpec | None:
+        if name not in scope.subtrees:
+            self.error(document, path, f"unknown subtree '{name}'"
+                       f"{did_you_mean(name, scope.subtrees)}; {available(scope.subtrees)}")
+            return None
+        marker = (scope.document.file, name)
+        if marker in self.subtree_stack:
+            chain = " -> ".join(n for _, n in [*self.subtree_stack, marker])
+            self.error(document, path, f"subtree cycle: {chain}")
+            return None
+        self.subtree_stack.append(marker)
+        try:
+            node = self.node(scope, scope.subtrees[name], ("subtrees", name))
+        finally:
+            self.subtree_stack.pop()
+        if node is not None and not node.explicit_name:
+            node.name = name
+        return node
+
+    def node(self, scope: _Scope, raw: Any, path: YamlPath) -> NodeSpec | None:
+        document = scope.document
+        if isinstance(raw, str):
+            node_type, params, params_path = raw, {}, path
+        elif isinstance(raw, dict) and len(raw) == 1:
+            node_type, params = next(iter(raw.items()))
+            params_path = (*path, node_type)
+            if params is None:
+                params = {}
+        else:
+            shown = f"a mapping with {len(raw)} keys" if isinstance(raw, dict) else type_name(raw)
+            self.error(document, path, "a node is a one-key mapping 'type: {parameters}' or a "
+                       f"type name, got {shown}")
+            return None
+        if node_type == "subtree":
+            ref = params.get("ref") if isinstance(params, dict) else params
+            if not isinstance(ref, str):
+                self.error(document, params_path, "subtree expects a name or {ref: NAME}")
+                return None
+            node = self.expand_subtree(scope, ref, document, params_path)
+            if node is not None and isinstance(params, dict) and isinstance(params.get("name"),
+                                                                           str):
+                node.name = params["name"]
+            return node
+        if node_type == "include":
+            return self.include(scope, params, params_path)
+        if node_type not in self.registry.catalogue:
+            names = [*self.registry.catalogue.names(), *DIRECTIVES]
+            self.error(document, path, f"unknown node type '{node_type}'"
+                       f"{did_you_mean(node_type, names)}", key=isinstance(raw, dict))
+            return None
+        spec_type = self.registry.catalogue[node_type]
+        if not isinstance(params, dict):
+            self.error(document, params_path, f"parameters of '{node_type}' must be a mapping, "
+                       f"got {type_name(params)}")
+            return None
+        return self.typed_node(scope, spec_type, params, path, params_path)
+
+    def typed_node(self, scope: _Scope, spec_type: NodeType, given: dict[str, Any],
+                   path: YamlPath, params_path: YamlPath) -> NodeSpec:
+        document = scope.document
+        declared = {p.name: p for p in spec_type.all_params()}
+        label = f"'{spec_type.name}'"
+        for key in given:
+            if key in declared:
+                continue
+            if key == "children" and spec_type.kind == NodeKind.DECORATOR:
+                count = len(given[key]) if isinstance(given[key], list) else 1
+                self.error(document, (*params_path, key), f"decorator {label} takes exactly one "
+                           f"child, in 'child'; got 'children' with {count}", key=True)
+            else:
+                self.error(document, (*params_path, key), f"unknown parameter '{key}' for "
+                           f"{label}{did_you_mean(key, declared)}", key=True)
+        values: dict[str, Any] = {}
+        children: dict[str, list[NodeSpec]] = {}
+        missing = False
+        for param in spec_type.all_params():
+            where = (*params_path, param.name)
+            if param.name not in given:
+                if param.required:
+                    missing = True
+                    if param.is_child and spec_type.kind == NodeKind.DECORATOR:
+                        message = f"decorator {label} needs exactly one child in '{param.name}'"
+                    else:
+                        message = f"missing required parameter '{param.name}' for {label}"
+                    self.error(document, params_path if given else path, message)
+                elif not param.is_child:
+                    values[param.name] = param.default
+                continue
+            value = given[param.name]
+            if param.is_child:
+                children[param.name] = self.child_nodes(scope, param, value, where, label)
+                continue
+            values[param.name] = self.value(document, param, value, where, label, spec_type)
+        name = values.pop("name", None)
+        if spec_type.check is not None and not missing:
+            try:
+                problems = spec_type.check({**values, **children})
+            except Exception as error:  # a plugin's checker must not crash the loader
+                problems = [f"parameter check failed: {type(error).__name__}: {error}"]
+            for problem in problems:
+                self.error(document, params_path if given else path, f"{label}: {problem}")
+        for key_decl in spec_type.writes:
+            written = key_decl.resolve(values)
+            if written:
+                self.written.add(written)
+        for key_decl in spec_type.reads:
+            read = key_decl.resolve(values)
+            if read:
+                where = (*params_path, key_decl.from_param) if key_decl.from_param else path
+                self.references.append(_Reference(read, document, where, None, spec_type.name))
+        node = NodeSpec(
+            type=spec_type.name,
+            name=name if isinstance(name, str) else spec_type.name,
+            params=values,
+            children=children,
+            location=self.location(document, path),
+            explicit_name=isinstance(name, str),
+        )
+        return node
+
+    def child_nodes(self, scope: _Scope, param: Param, value: Any, where: YamlPath,
+                    label: str) -> list[NodeSpec]:
+        if param.type == "node":
+            if isinstance(value, list):
+                self.error(scope.document, where, f"'{param.name}' of {label} takes exactly one "
+                           f"node, got a list of {len(value)}")
+                return []
+            node = self.node(scope, value, where)
+            return [node] if node is not None else []
+        if not isinstance(value, list):
+            self.error(scope.document, where, f"'{param.name}' of {label} expects a list of "
+                       f"nodes, got {type_name(value)}")
+            return []
+        nodes = [self.node(scope, item, (*where, i)) for i, item in enumerate(value)]
+        return [n for n in nodes if n is not None]
+
+    def value(self, document: YamlDocument, param: Param, value: Any, where: YamlPath,
+              label: str, spec_type: NodeType) -> Any:
+        reference = parse_reference(value)
+        if reference is not None:
+            if not param.blackboard:
+                self.error(document, where, f"parameter '{param.name}' of {label} cannot be a "
+                           "blackboard reference")
+                return param.default if not param.required else None
+            self.references.append(_Reference(reference.key, document, where, param,
+                                              spec_type.name))
+            return reference
+        if param.default is None and value is None:
+            return None
+        problem = param.check(value)
+        if problem:
+            self.error(document, where, f"parameter '{param.name}' of {label} {problem}")
+            return param.default if not param.required else None
+        if param.template and isinstance(value, str):
+            for key in template_keys(value):
+                self.references.append(_Reference(key, document, where, None, spec_type.name))
+        return value
+
+    # -- plugins and scene ---------------------------------------------------------------
+
+    def choice(self, document: YamlDocument, role: str, kind: str, raw: Any,
+               path: YamlPath) -> PluginChoice | None:
+        if isinstance(raw, str):
+            name, params = raw, {}
+        elif isinstance(raw, dict) and isinstance(raw.get("name"), str):
+            name, params = raw["name"], raw.get("params") or {}
+            for key in raw:
+                if key not in ("name", "params"):
+                    self.error(document, (*path, key), f"unknown key '{key}' in the {role} "
+                               "choice (expected 'name' and 'params')", key=True)
+            if not isinstance(params, dict):
+                self.error(document, (*path, "params"), f"'params' expects a mapping, got "
+                           f"{type_name(params)}")
+                params = {}
+        else:
+            self.error(document, path, f"{role} expects a plugin name or "
+                       "{name: NAME, params: {...}}")
+            return None
+        try:
+            registration = self.registry.get(kind, name)
+        except UsageError as error:
+            self.error(document, path if isinstance(raw, str) else (*path, "name"),
+                       f"{role}: {error}")
+            return None
+        declared = registration.params
+        if declared is not None:
+            by_name = {p.name: p for p in declared}
+            for key, value in params.items():
+                where = (*path, "params", key)
+                if key not in by_name:
+                    self.error(document, where, f"unknown parameter '{key}' for {role} '{name}'"
+                               f"{did_you_mean(key, by_name)}", key=True)
+                    continue
+                problem = by_name[key].check(value)
+                if problem:
+                    self.error(document, where, f"parameter '{key}' of {role} '{name}' {problem}")
+            for param in declared:
+                if param.required and param.name not in params:
+                    self.error(document, path, f"missing required parameter '{param.name}' for "
+                               f"{role} '{name}'")
+            params = {**{p.name: p.default for p in declared if not p.required}, **params}
+        return PluginChoice(role, kind, name, params, self.location(document, path))
+
+    def plugins(self, document: YamlDocument, raw: Any) -> dict[str, list[PluginChoice]]:
+        if raw is None:
+            return {}
+        if not isinstance(raw, dict):
+            self.error(document, ("plugins",), f"'plugins' maps roles to plugins, got "
+                       f"{type_name(raw)}")
+            return {}
+        chosen: dict[str, list[PluginChoice]] = {}
+        for role, value in raw.items():
+            path = ("plugins", role)
+            if role not in ROLES:
+                self.error(document, path, f"unknown plugin role '{role}'"
+                           f"{did_you_mean(role, ROLES)}; {available(ROLES)}", key=True)
+                continue
+            kind, many = ROLES[role]
+            items = value if many and isinstance(value, list) else [value]
+            if not many and isinstance(value, list):
+                self.error(document, path, f"role '{role}' takes one plugin, got a list")
+                continue
+            choices = [self.choice(document, role, kind, item, (*path, i) if many and
+                                   isinstance(value, list) else path)
+                       for i, item in enumerate(items)]
+            chosen[role] = [c for c in choices if c is not None]
+        return chosen
+
+    def scene(self, document: YamlDocument, raw: Any) -> PluginChoice | None:
+        if raw is None or raw == "none":
+            return None
+        return self.choice(document, "scene", "scenes", raw, ("scene",))
+
+    def period(self, document: YamlDocument, raw: Any) -> float:
+        if raw is None:
+            return 0.05
+        if isinstance(raw, bool) or not isinstance(raw, int | float) or not raw > 0:
+            self.error(document, ("tick_period_s",), f"'tick_period_s' expects a positive float, "
+                       f"got {raw!r}")
+            return 0.05
+        return float(raw)
+
+    # -- references ----------------------------------------------------------------------
+
+    def check_references(self) -> None:
+        known = set(self.blackboard) | self.written
+        for ref in self.references:
+            if ref.key not in known:
+                self.error(ref.document, ref.path, f"unknown blackboard key '{ref.key}'"
+                           f"{did_you_mean(ref.key, known)}: no initial value in 'blackboard' "
+                           "and no node writes it")
+            elif ref.param is not None and ref.key in self.blackboard:
+                if ref.key in self.written:
+                    continue  # a node may overwrite it with a value of another type
+                problem = ref.param.check(self.blackboard[ref.key])
+                if problem:
+                    self.error(ref.document, ref.path, f"parameter '{ref.param.name}' of "
+                               f"'{ref.node_type}': blackboard key '{ref.key}' {problem}")
+
+
+def _display(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def load_tree_text(text: str, registry: Registry, *, file: str = "<string>",
+                   directory: str | Path | None = None) -> TreeSpec:
+    """Validate tree-file text and return the expanded :class:`TreeSpec`.
+
+    Args:
+        text: the YAML source.
+        registry: the loaded plugins (node types, plugin names).
+        file: the name used in messages.
+        directory: where relative ``include`` paths start (default: the current directory).
+
+    Raises:
+        TreeError: with every problem found.
+    """
+    loader = _Loader(registry)
+    base = Path(directory) if directory is not None else Path.cwd()
+    scope = loader.load_file(text, file, base, main=True)
+    if scope is None:
+        raise TreeError(loader.diagnostics)
+    document = scope.document
+    data = document.data
+    tree_file = Path(file).resolve() if file != "<string>" else None
+    if tree_file is not None:
+        loader.scopes[tree_file] = scope
+        loader.include_stack.append(tree_file)
+    root = None
+    if "root" not in data:
+        loader.error(document, (), "missing 'root' (the tree's top node)")
+    else:
+        root = loader.node(scope, data["root"], ("root",))
+    plugins = loader.plugins(document, data.get("plugins"))
+    scene = loader.scene(document, data.get("scene"))
+    period = loader.period(document, data.get("tick_period_s"))
+    loader.check_references()
+    if loader.diagnostics or root is None:
+        raise TreeError(loader.diagnostics)
+    root.assign_paths()
+    return TreeSpec(
+        name=data.get("name") or (Path(file).stem if file != "<string>" else "tree"),
+        file=file,
+        description=data.get("description", ""),
+        tick_period_s=period,
+        scene=scene,
+        plugins=plugins,
+        blackboard=loader.blackboard,
+        root=root,
+        files=loader.files,
+    )
+
+
+def load_tree(path: str | Path, registry: Registry) -> TreeSpec:
+    """Read and validate the tree file at ``path``.
+
+    Raises:
+        TreeError: with every problem found, including an unreadable file.
+    """
+    path = Path(path)
+    shown = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise TreeError([Diagnostic(shown, 1, 1, f"cannot read tree file: "
+                                    f"{error.strerror or error}")]) from None
+    except UnicodeDecodeError:
+        raise TreeError([Diagnostic(shown, 1, 1, "tree file is not UTF-8 text")]) from None
+    return load_tree_text(text, registry, file=shown, directory=path.resolve().parent)

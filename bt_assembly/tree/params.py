@@ -1,0 +1,192 @@
+"""Typed parameter and blackboard-key declarations of node types.
+
+A node type declares its parameters once, in code, with :class:`Param`; the loader validates
+tree files against them, the catalogue prints them, the JSON Schema is generated from them and
+behaviours read their values through them. A parameter given as ``"{key}"`` is a
+:class:`BlackboardRef`, resolved when the behaviour runs (BehaviorTree.CPP's port remapping).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+#: The parameter types a node can declare.
+PARAM_TYPES = ("int", "float", "bool", "str", "list", "dict", "any", "node", "nodes")
+
+_KEY = r"[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*"
+KEY_PATTERN = re.compile(rf"^{_KEY}$")
+_REFERENCE = re.compile(rf"^\{{({_KEY})\}}$")
+_PLACEHOLDER = re.compile(rf"\{{({_KEY})\}}")
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+#: Marks a parameter without default.
+REQUIRED: Any = _Required()
+
+
+@dataclass(frozen=True)
+class BlackboardRef:
+    """A parameter value that names a blackboard key, written ``"{key}"`` in a tree file."""
+
+    key: str
+
+    def __str__(self) -> str:
+        return "{" + self.key + "}"
+
+
+def parse_reference(value: Any) -> BlackboardRef | None:
+    """Return the :class:`BlackboardRef` that ``value`` spells, or None."""
+    if isinstance(value, str):
+        match = _REFERENCE.match(value)
+        if match:
+            return BlackboardRef(match.group(1))
+    return None
+
+
+def template_keys(text: str) -> list[str]:
+    """The blackboard keys named by ``{key}`` placeholders inside a template string."""
+    return _PLACEHOLDER.findall(text)
+
+
+def render_template(text: str, values: dict[str, Any]) -> str:
+    """Replace each ``{key}`` placeholder by ``values[key]``."""
+    return _PLACEHOLDER.sub(lambda m: str(values[m.group(1)]), text)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One declared parameter of a node type (or of a plugin factory).
+
+    Args:
+        name: the key in the tree file.
+        type: one of :data:`PARAM_TYPES`; ``node``/``nodes`` hold child nodes.
+        description: one sentence, shown in the catalogue, the schema and the README.
+        default: the value when the parameter is absent; :data:`REQUIRED` when it must be given.
+        choices: the allowed values, if restricted.
+        minimum: inclusive lower bound for ``int``/``float``.
+        maximum: inclusive upper bound for ``int``/``float``.
+        items: element type for a ``list`` (one of :data:`PARAM_TYPES` except node types).
+        blackboard: whether the value may be a ``"{key}"`` blackboard reference.
+        template: whether a ``str`` may contain ``{key}`` placeholders filled in at run time.
+    """
+
+    name: str
+    type: str
+    description: str
+    default: Any = REQUIRED
+    choices: tuple[Any, ...] | None = None
+    minimum: float | None = None
+    maximum: float | None = None
+    items: str | None = None
+    blackboard: bool = True
+    template: bool = False
+
+    def __post_init__(self) -> None:
+        if self.type not in PARAM_TYPES:
+            raise ValueError(f"parameter '{self.name}': unknown type '{self.type}'")
+        if self.type in ("node", "nodes"):
+            object.__setattr__(self, "blackboard", False)
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    @property
+    def is_child(self) -> bool:
+        """Whether the parameter holds child nodes rather than a value."""
+        return self.type in ("node", "nodes")
+
+    def check(self, value: Any) -> str | None:
+        """Return why ``value`` is not acceptable for this parameter, or None when it is."""
+        problem = type_problem(self.type, value, self.items)
+        if problem:
+            return problem
+        if self.choices is not None and value not in self.choices:
+            options = ", ".join(repr(c) for c in self.choices)
+            return f"must be one of {options}, got {value!r}"
+        if self.type in ("int", "float"):
+            if self.minimum is not None and value < self.minimum:
+                return f"must be >= {self.minimum}, got {value!r}"
+            if self.maximum is not None and value > self.maximum:
+                return f"must be <= {self.maximum}, got {value!r}"
+        return None
+
+    def describe_type(self) -> str:
+        """The type as shown to users, e.g. ``list[str]`` or ``str (one of 'a', 'b')``."""
+        shown = f"list[{self.items}]" if self.type == "list" and self.items else self.type
+        if self.choices is not None:
+            shown += " (one of " + ", ".join(repr(c) for c in self.choices) + ")"
+        return shown
+
+
+def type_name(value: Any) -> str:
+    """The tree-format name of a value's type, for messages."""
+    if value is None:
+        return "null"
+    return {bool: "bool", int: "int", float: "float", str: "str", list: "list", dict: "dict"}.get(
+        type(value), type(value).__name__
+    )
+
+
+def type_problem(expected: str, value: Any, items: str | None = None) -> str | None:
+    """Return a message when ``value`` does not have the tree-format type ``expected``."""
+    ok = {
+        "int": isinstance(value, int) and not isinstance(value, bool),
+        "float": isinstance(value, int | float) and not isinstance(value, bool),
+        "bool": isinstance(value, bool),
+        "str": isinstance(value, str),
+        "list": isinstance(value, list),
+        "dict": isinstance(value, dict),
+        "any": True,
+        "node": True,
+        "nodes": True,
+    }[expected]
+    if not ok:
+        return f"expects {expected}, got {type_name(value)} {value!r}"
+    if expected == "float" and value != value:  # NaN
+        return "expects a finite float, got nan"
+    if expected == "list" and items:
+        for index, item in enumerate(value):
+            problem = type_problem(items, item)
+            if problem:
+                return f"item {index} {problem}"
+    return None
+
+
+@dataclass(frozen=True)
+class Key:
+    """A blackboard key that a node type reads or writes.
+
+    Either a fixed ``name`` or, with ``from_param``, the key named by one of the node's
+    parameters (``set_blackboard``'s ``key``).
+
+    Args:
+        name: the fixed key name, or None.
+        description: what the key holds.
+        from_param: the parameter whose value is the key name.
+    """
+
+    name: str | None
+    description: str
+    from_param: str | None = None
+
+    @classmethod
+    def named_by(cls, param: str, description: str) -> Key:
+        """The key whose name is the value of parameter ``param``."""
+        return cls(name=None, description=description, from_param=param)
+
+    def resolve(self, params: dict[str, Any]) -> str | None:
+        """The key's name for a node with these parameters (None when not known statically)."""
+        if self.name is not None:
+            return self.name
+        value = params.get(self.from_param) if self.from_param else None
+        return value if isinstance(value, str) and KEY_PATTERN.match(value) else None
+
+    def describe(self) -> str:
+        return self.name if self.name is not None else f"<value of '{self.from_param}'>"

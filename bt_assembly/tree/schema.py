@@ -1,0 +1,136 @@
+"""Generate a JSON Schema of the tree-file format from the node catalogue.
+
+Editors use it for completion and checking, for example with the YAML language server::
+
+    # yaml-language-server: $schema=bt-assembly.schema.json
+
+The schema is built from the same declarations the loader validates against, so it cannot
+drift from the code. It checks structure and types; cross-references (blackboard keys,
+subtree names, include cycles) need ``bt-assembly validate``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..plugins import ROLES, Registry
+from .catalogue import NodeType
+from .loader import FORMAT_VERSION
+from .params import KEY_PATTERN, Param
+
+_JSON_TYPES = {
+    "int": {"type": "integer"},
+    "float": {"type": "number"},
+    "bool": {"type": "boolean"},
+    "str": {"type": "string"},
+    "list": {"type": "array"},
+    "dict": {"type": "object"},
+    "any": {},
+}
+_REFERENCE = {"type": "string", "pattern": r"^\{" + KEY_PATTERN.pattern[1:-1] + r"\}$",
+              "description": "A blackboard reference: {key}."}
+
+
+def param_schema(param: Param) -> dict[str, Any]:
+    """The schema of one parameter's value."""
+    if param.type == "node":
+        return {"$ref": "#/definitions/node", "description": param.description}
+    if param.type == "nodes":
+        return {"type": "array", "items": {"$ref": "#/definitions/node"},
+                "description": param.description}
+    schema: dict[str, Any] = dict(_JSON_TYPES[param.type])
+    if param.type == "list" and param.items:
+        schema["items"] = dict(_JSON_TYPES[param.items])
+    if param.choices is not None:
+        schema["enum"] = list(param.choices)
+    if param.minimum is not None:
+        schema["minimum"] = param.minimum
+    if param.maximum is not None:
+        schema["maximum"] = param.maximum
+    if not param.required:
+        schema["default"] = param.default
+        if param.default is None:
+            schema = {"anyOf": [schema, {"type": "null"}]}
+    if param.blackboard:
+        schema = {"anyOf": [schema, _REFERENCE]}
+    schema["description"] = param.description
+    return schema
+
+
+def node_schema(node_type: NodeType) -> dict[str, Any]:
+    """The schema of ``{type: {params}}`` for one node type."""
+    params = {p.name: param_schema(p) for p in node_type.all_params()}
+    required = [p.name for p in node_type.params if p.required]
+    body: dict[str, Any] = {"type": "object", "properties": params, "additionalProperties": False}
+    if required:
+        body["required"] = required
+    else:
+        body = {"anyOf": [body, {"type": "null"}]}
+    return {
+        "type": "object",
+        "properties": {node_type.name: body},
+        "required": [node_type.name],
+        "additionalProperties": False,
+        "description": node_type.summary,
+    }
+
+
+def _choice(names: list[str]) -> dict[str, Any]:
+    name = {"type": "string", "enum": names} if names else {"type": "string"}
+    return {"anyOf": [name, {"type": "object", "properties": {"name": name, "params": {
+        "type": "object"}}, "required": ["name"], "additionalProperties": False}]}
+
+
+def tree_schema(registry: Registry) -> dict[str, Any]:
+    """The JSON Schema (draft-07) of a tree file for the loaded plugins."""
+    catalogue = registry.catalogue
+    bare = [t.name for t in catalogue if not any(p.required for p in t.params)]
+    node_variants: list[dict[str, Any]] = [{"type": "string", "enum": sorted(bare)}]
+    node_variants += [{"$ref": f"#/definitions/nodes/{t.name}"} for t in catalogue]
+    node_variants += [
+        {"type": "object", "properties": {"subtree": {"anyOf": [
+            {"type": "string"},
+            {"type": "object", "properties": {"ref": {"type": "string"},
+                                              "name": {"type": "string"}},
+             "required": ["ref"], "additionalProperties": False}]}},
+         "required": ["subtree"], "additionalProperties": False,
+         "description": "Insert a named subtree of this file."},
+        {"type": "object", "properties": {"include": {"anyOf": [
+            {"type": "string"},
+            {"type": "object", "properties": {"file": {"type": "string"},
+                                              "subtree": {"type": "string"},
+                                              "name": {"type": "string"}},
+             "required": ["file"], "additionalProperties": False}]}},
+         "required": ["include"], "additionalProperties": False,
+         "description": "Insert another tree file's root, or one of its subtrees."},
+    ]
+    plugin_roles = {}
+    for role, (kind, many) in ROLES.items():
+        choice = _choice(registry.names(kind))
+        plugin_roles[role] = {"type": "array", "items": choice} if many else choice
+    return {
+        "$schema": "http://json-schema.org/draft-07/schema#",
+        "$id": "https://bt-assembly.invalid/tree-file.schema.json",
+        "title": "bt-assembly tree file",
+        "type": "object",
+        "properties": {
+            "version": {"const": FORMAT_VERSION},
+            "name": {"type": "string"},
+            "description": {"type": "string"},
+            "tick_period_s": {"type": "number", "exclusiveMinimum": 0},
+            "scene": {"anyOf": [{"const": "none"}, {"type": "null"},
+                                _choice(registry.names("scenes"))]},
+            "plugins": {"type": "object", "properties": plugin_roles,
+                        "additionalProperties": False},
+            "blackboard": {"type": "object",
+                           "propertyNames": {"pattern": KEY_PATTERN.pattern}},
+            "subtrees": {"type": "object", "additionalProperties": {"$ref": "#/definitions/node"}},
+            "root": {"$ref": "#/definitions/node"},
+        },
+        "required": ["version", "root"],
+        "additionalProperties": False,
+        "definitions": {
+            "node": {"anyOf": node_variants},
+            "nodes": {t.name: node_schema(t) for t in catalogue},
+        },
+    }

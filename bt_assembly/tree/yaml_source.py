@@ -1,0 +1,201 @@
+"""Read YAML into plain Python values while remembering where each value came from.
+
+The loader composes the YAML node graph with PyYAML's *safe* loader (no tag can construct a
+Python object) and converts it to dicts, lists and scalars. Beside the data it keeps the line
+and column of every value and every mapping key, addressed by its path (a tuple of keys and
+list indices), so that the validator can point at the exact spot of a problem. Problems that
+plain ``yaml.safe_load`` hides, such as duplicate keys, are reported here.
+"""
+
+from __future__ import annotations
+
+import datetime
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from ..errors import Diagnostic, TreeError
+
+Path = tuple[str | int, ...]
+
+#: Upper bound on the values one file may expand to (anchors and aliases included), so a
+#: "billion laughs" file fails with a clear message instead of exhausting memory.
+MAX_VALUES = 200_000
+#: Upper bound on nesting depth of mappings and lists.
+MAX_DEPTH = 200
+#: Upper bound on the size of a tree file, in bytes.
+MAX_BYTES = 10_000_000
+
+_SAFE_SCALAR_TAGS = {
+    "tag:yaml.org,2002:str",
+    "tag:yaml.org,2002:int",
+    "tag:yaml.org,2002:float",
+    "tag:yaml.org,2002:bool",
+    "tag:yaml.org,2002:null",
+    "tag:yaml.org,2002:timestamp",
+}
+
+
+@dataclass
+class YamlDocument:
+    """Plain data parsed from one YAML file, with the position of every value.
+
+    Attributes:
+        file: the file name used in messages.
+        data: the document as dicts, lists, str, int, float, bool and None.
+        value_marks: path -> (line, column), 1-based, where the value starts.
+        key_marks: path -> (line, column) of the mapping key that holds the value.
+        problems: non-fatal problems found while reading (duplicate keys, unsafe tags), which
+            the validator reports together with its own.
+    """
+
+    file: str
+    data: Any
+    value_marks: dict[Path, tuple[int, int]] = field(default_factory=dict)
+    key_marks: dict[Path, tuple[int, int]] = field(default_factory=dict)
+    problems: list[Diagnostic] = field(default_factory=list)
+
+    def mark(self, path: Path, *, key: bool = False) -> tuple[int, int]:
+        """Position of ``path`` (its key when ``key`` is set), or of its nearest ancestor."""
+        table = self.key_marks if key else self.value_marks
+        probe = tuple(path)
+        while probe:
+            if probe in table:
+                return table[probe]
+            if probe in self.value_marks:
+                return self.value_marks[probe]
+            probe = probe[:-1]
+        return self.value_marks.get((), (1, 1))
+
+    def diagnostic(self, path: Path, message: str, *, key: bool = False) -> Diagnostic:
+        """A :class:`Diagnostic` located at ``path``."""
+        line, column = self.mark(path, key=key)
+        return Diagnostic(self.file, line, column, message)
+
+
+def _position(mark: yaml.Mark | None) -> tuple[int, int]:
+    return (mark.line + 1, mark.column + 1) if mark is not None else (1, 1)
+
+
+class _Converter:
+    """Turns a composed YAML node graph into plain data, collecting problems as it goes."""
+
+    def __init__(self, file: str):
+        self.file = file
+        self.constructor = yaml.SafeLoader("")
+        self.diagnostics: list[Diagnostic] = []
+        self.document = YamlDocument(file=file, data=None)
+        self.count = 0
+
+    def problem(self, node: yaml.Node, message: str) -> None:
+        line, column = _position(node.start_mark)
+        self.diagnostics.append(Diagnostic(self.file, line, column, message))
+
+    def convert(self, node: yaml.Node, path: Path, depth: int) -> Any:
+        self.count += 1
+        if self.count > MAX_VALUES:
+            raise _TooLarge(node)
+        if depth > MAX_DEPTH:
+            raise _TooDeep(node)
+        self.document.value_marks[path] = _position(node.start_mark)
+        if isinstance(node, yaml.ScalarNode):
+            return self.scalar(node)
+        if isinstance(node, yaml.SequenceNode):
+            return [self.convert(item, (*path, i), depth + 1) for i, item in enumerate(node.value)]
+        if isinstance(node, yaml.MappingNode):
+            return self.mapping(node, path, depth)
+        self.problem(node, f"unsupported YAML node {type(node).__name__}")
+        return None
+
+    def scalar(self, node: yaml.ScalarNode) -> Any:
+        if node.tag not in _SAFE_SCALAR_TAGS:
+            self.problem(node, f"unsupported YAML tag '{node.tag}'")
+            return None
+        try:
+            value = self.constructor.construct_object(node, deep=True)
+        except (yaml.YAMLError, ValueError, OverflowError) as error:
+            self.problem(node, f"invalid value {node.value!r}: {error}".splitlines()[0])
+            return None
+        if isinstance(value, datetime.date):
+            return node.value  # dates stay text: the format is JSON-compatible
+        return value
+
+    def mapping(self, node: yaml.MappingNode, path: Path, depth: int) -> dict[str, Any]:
+        try:
+            self.constructor.flatten_mapping(node)  # resolves YAML merge keys (<<)
+        except yaml.YAMLError as error:
+            self.problem(node, str(error).splitlines()[0])
+        result: dict[str, Any] = {}
+        first_seen: dict[str, tuple[int, int]] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag != "tag:yaml.org,2002:str":
+                shown = key_node.value if isinstance(key_node, yaml.ScalarNode) else "a collection"
+                self.problem(key_node, f"mapping keys must be strings, got {shown!r}")
+                continue
+            key = key_node.value
+            where = _position(key_node.start_mark)
+            if key in first_seen:
+                line, _ = first_seen[key]
+                self.problem(key_node, f"duplicate key '{key}' (first defined at line {line})")
+                continue
+            first_seen[key] = where
+            self.document.key_marks[(*path, key)] = where
+            result[key] = self.convert(value_node, (*path, key), depth + 1)
+        return result
+
+
+class _TooLarge(Exception):
+    def __init__(self, node: yaml.Node):
+        self.node = node
+
+
+class _TooDeep(Exception):
+    def __init__(self, node: yaml.Node):
+        self.node = node
+
+
+def parse_yaml(text: str, file: str) -> YamlDocument:
+    """Parse one YAML document into a :class:`YamlDocument`.
+
+    Args:
+        text: the YAML source.
+        file: the name used in messages.
+
+    Problems that still leave usable data (duplicate keys, non-string keys, unsafe tags) are
+    returned in :attr:`YamlDocument.problems` so they are reported with the validator's.
+
+    Raises:
+        TreeError: on syntax errors, or a document too large or too deep.
+    """
+    if len(text) > MAX_BYTES:
+        raise TreeError([Diagnostic(file, 1, 1, f"file is larger than {MAX_BYTES} bytes")])
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as error:
+        line, column = _position(error.problem_mark or error.context_mark)
+        problem = error.problem or error.context or "invalid YAML"
+        raise TreeError([Diagnostic(file, line, column, f"YAML syntax error: {problem}")]) from None
+    except yaml.YAMLError as error:
+        message = str(error).splitlines()[0] if str(error) else "invalid YAML"
+        raise TreeError([Diagnostic(file, 1, 1, f"YAML error: {message}")]) from None
+    except RecursionError:
+        raise TreeError([Diagnostic(file, 1, 1, "YAML nesting is too deep")]) from None
+    converter = _Converter(file)
+    if node is None:
+        converter.document.value_marks[()] = (1, 1)
+        return converter.document
+    try:
+        converter.document.data = converter.convert(node, (), 0)
+    except _TooLarge as error:
+        line, column = _position(error.node.start_mark)
+        raise TreeError(
+            [Diagnostic(file, line, column, f"document expands to more than {MAX_VALUES} values")]
+        ) from None
+    except _TooDeep as error:
+        line, column = _position(error.node.start_mark)
+        raise TreeError(
+            [Diagnostic(file, line, column, f"nesting deeper than {MAX_DEPTH} levels")]
+        ) from None
+    converter.document.problems = converter.diagnostics
+    return converter.document

@@ -1,0 +1,1 @@
+"""The built-in MJCF scenes (installed as ``bt_assembly.scenes``); see README.md beside it."""

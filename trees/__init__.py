@@ -1,0 +1,1 @@
+"""The built-in tree files (installed as ``bt_assembly.trees``); see README.md beside it."""
