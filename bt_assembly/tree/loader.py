@@ -259,6 +259,7 @@ class _Loader:
         document = scope.document
         declared = {p.name: p for p in spec_type.all_params()}
         label = f"'{spec_type.name}'"
+        errors_before = len(self.diagnostics)
         for key in given:
             if key in declared:
                 continue
@@ -271,12 +272,10 @@ class _Loader:
                            f"{label}{did_you_mean(key, declared)}", key=True)
         values: dict[str, Any] = {}
         children: dict[str, list[NodeSpec]] = {}
-        missing = False
         for param in spec_type.all_params():
             where = (*params_path, param.name)
             if param.name not in given:
                 if param.required:
-                    missing = True
                     if param.is_child and spec_type.kind == NodeKind.DECORATOR:
                         message = f"decorator {label} needs exactly one child in '{param.name}'"
                     else:
@@ -291,7 +290,8 @@ class _Loader:
                 continue
             values[param.name] = self.value(document, param, value, where, label, spec_type)
         name = values.pop("name", None)
-        if spec_type.check is not None and not missing:
+        # the node-level check needs sound parameters: skip it when they already have errors
+        if spec_type.check is not None and len(self.diagnostics) == errors_before:
             try:
                 problems = spec_type.check({**values, **children})
             except Exception as error:  # a plugin's checker must not crash the loader

@@ -1,0 +1,4 @@
+# expect: YAML syntax error
+version: 1
+root:
+  sequence: {memory: true, children: [success, failure}

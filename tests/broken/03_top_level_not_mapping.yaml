@@ -1,0 +1,3 @@
+# expect: a tree file is a mapping
+- version: 1
+- root: success

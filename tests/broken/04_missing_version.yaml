@@ -1,0 +1,3 @@
+# expect: missing 'version'
+name: no_version
+root: success

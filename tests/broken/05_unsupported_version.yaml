@@ -1,0 +1,3 @@
+# expect: unsupported version 2
+version: 2
+root: success

@@ -1,0 +1,5 @@
+# expect: missing 'root'
+version: 1
+name: rootless
+subtrees:
+  orphan: success

@@ -1,0 +1,6 @@
+# expect: unknown node type 'sequense' (did you mean 'sequence'?)
+version: 1
+root:
+  sequense:
+    memory: true
+    children: [success]

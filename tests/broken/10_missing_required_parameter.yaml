@@ -1,0 +1,5 @@
+# expect: missing required parameter 'memory' for 'sequence'
+version: 1
+root:
+  sequence:
+    children: [success]

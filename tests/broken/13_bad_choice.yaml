@@ -1,0 +1,6 @@
+# expect: parameter 'policy' of 'parallel' must be one of 'success_on_all', 'success_on_one', 'success_on_selected', got 'success_on_some'
+version: 1
+root:
+  parallel:
+    policy: success_on_some
+    children: [success, running]

@@ -1,0 +1,5 @@
+# expect: decorator 'inverter' takes exactly one child, in 'child'; got 'children' with 2
+version: 1
+root:
+  inverter:
+    children: [success, failure]

@@ -1,0 +1,8 @@
+# expect: a node is a one-key mapping 'type: {parameters}' or a type name, got a mapping with 2 keys
+version: 1
+root:
+  sequence:
+    memory: true
+    children:
+      - success: {}
+        failure: {}

@@ -1,0 +1,187 @@
+"""The command line: validate, nodes, schema, plugins, run, replay; exit codes; no tracebacks."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import jsonschema
+import pytest
+import yaml
+
+from bt_assembly.cli import main
+
+from conftest import REPO, cli
+
+TREES = sorted((REPO / "trees").glob("*.yaml"))
+
+
+def write(tmp_path, text, name="tree.yaml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def test_validate_builtin_trees():
+    result = cli("validate", *map(str, TREES))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count(": ok (") == len(TREES)
+
+
+def test_validate_reports_every_problem_with_location_and_exit_2(tmp_path):
+    path = write(tmp_path, """\
+        version: 1
+        root:
+          sequence:
+            memory: true
+            children: [sucess, {retry: {num_failures: x, child: success}}]
+        """)
+    result = cli("validate", str(path))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert lines == [
+        f"{path}:5:16: unknown node type 'sucess' (did you mean 'success'?)",
+        f"{path}:5:47: parameter 'num_failures' of 'retry' expects int, got str 'x'",
+    ]
+    assert "Traceback" not in result.stderr
+
+
+def test_validate_missing_file(tmp_path):
+    result = cli("validate", str(tmp_path / "nope.yaml"))
+    assert result.returncode == 2
+    assert "nope.yaml:1:1: cannot read tree file" in result.stderr
+
+
+def test_nodes_lists_every_type_with_parameters(capsys):
+    assert main(["nodes"]) == 0
+    out = capsys.readouterr().out
+    for name in ("sequence", "selector", "parallel", "retry", "timeout", "inverter", "repeat",
+                 "one_shot", "eternal_guard", "failure_is_success", "success_is_failure",
+                 "running_is_failure", "success", "failure", "running", "wait",
+                 "set_blackboard", "check_blackboard", "log"):
+        assert f"\n{name}  [" in f"\n{out}"
+    assert "num_failures: int, default 3 -- Failures allowed" in out
+
+
+def test_nodes_json(capsys):
+    assert main(["nodes", "--json"]) == 0
+    types = {t["name"]: t for t in json.loads(capsys.readouterr().out)}
+    assert types["retry"]["kind"] == "decorator"
+    assert types["set_blackboard"]["writes"] == [{"key": "<value of 'key'>",
+                                                 "description": "The value written."}]
+    assert types["sequence"]["params"][0]["name"] == "memory"
+
+
+def test_schema_accepts_the_builtin_trees_and_rejects_bad_types(tmp_path, capsys):
+    out = tmp_path / "schema.json"
+    assert main(["schema", "--out", str(out)]) == 0
+    schema = json.loads(out.read_text())
+    jsonschema.Draft7Validator.check_schema(schema)
+    validator = jsonschema.Draft7Validator(schema)
+    for tree in TREES:
+        errors = list(validator.iter_errors(yaml.safe_load(tree.read_text())))
+        assert not errors, f"{tree}: {errors[0].message}"
+    bad = {"version": 1, "root": {"retry": {"num_failures": "three", "child": "success"}}}
+    assert list(validator.iter_errors(bad))
+    unknown = {"version": 1, "root": {"sequense": {"memory": True, "children": ["success"]}}}
+    assert list(validator.iter_errors(unknown))
+
+
+def test_plugins_lists_builtins(capsys):
+    assert main(["plugins"]) == 0
+    out = capsys.readouterr().out
+    assert "core  (bt-assembly 0.1.0)  ok" in out
+    assert "observers: jsonl" in out
+    assert main(["plugins", "--json"]) == 0
+    names = {p["name"]: p for p in json.loads(capsys.readouterr().out)}
+    assert names["core"]["status"] == "ok"
+    assert "sequence" in names["core"]["provides"]["nodes"]
+
+
+def test_unknown_plugin_in_option_is_a_clean_error():
+    result = cli("--plugins", "builtin,nosuch", "nodes")
+    assert result.returncode == 2
+    assert result.stderr.strip() == (
+        "bt-assembly: error: BT_ASSEMBLY_PLUGINS names unknown plugin 'nosuch'; "
+        "available: builtin, core, observers")
+
+
+@pytest.mark.parametrize(("root", "code"), [("success", 0), ("failure", 1), ("running", 3)])
+def test_run_exit_codes(tmp_path, root, code):
+    path = write(tmp_path, f"version: 1\nroot: {root}\n")
+    assert main(["run", str(path), "--max-ticks", "5", "--quiet"]) == code
+
+
+def test_run_prints_the_tree_when_it_changes(tmp_path, capsys):
+    path = write(tmp_path, "version: 1\nroot: {sequence: {memory: true, children: "
+                 "[{wait: {ticks: 3}}, success]}}\n")
+    assert main(["run", str(path), "--ascii"]) == 0
+    out = capsys.readouterr().out
+    # ticks 1 and 2 change nothing but the wait's feedback: the tree is not drawn for them
+    assert out.count("--- tick") == 2
+    assert "{-} sequence [*]" in out
+    assert "outcome: SUCCESS after 4 ticks (0.20 s simulated)" in out
+    assert main(["run", str(path), "--ascii", "--verbose"]) == 0
+    assert capsys.readouterr().out.count("--- tick") == 4
+
+
+def test_run_builtin_tree_by_name(capsys):
+    assert main(["run", "demo", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "[log]" in out and "slip declared" in out
+    assert "outcome: SUCCESS" in out
+
+
+def test_run_log_and_replay_print_the_same(tmp_path):
+    log = tmp_path / "run.jsonl"
+    ran = cli("run", "demo", "--log", str(log), "--seed", "3")
+    assert ran.returncode == 0, ran.stderr
+    replayed = cli("replay", str(log))
+    assert replayed.returncode == 0, replayed.stderr
+    assert ran.stdout.replace(f"run log: {log}\n", "") == replayed.stdout
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert records[0]["type"] == "header" and records[0]["seed"] == 3
+    assert records[0]["tree"]["name"] == "demo"
+    assert records[-1]["type"] == "end" and records[-1]["outcome"] == "SUCCESS"
+    grips = [r["blackboard"]["grip"] for r in records[1:-1] if "grip" in r.get("blackboard", {})]
+    assert grips == ["firm"]
+
+
+def test_replay_rejects_a_file_that_is_not_a_run_log(tmp_path):
+    bogus = write(tmp_path, '{"type": "tick"}\n', name="x.jsonl")
+    result = cli("replay", str(bogus))
+    assert result.returncode == 2
+    assert "not a bt-assembly-runlog/1 log" in result.stderr
+
+
+def test_step_waits_for_enter_and_continues_at_end_of_input(tmp_path):
+    path = write(tmp_path, "version: 1\nroot: {wait: {ticks: 3}}\n")
+    result = cli("run", str(path), "--step", "--quiet", input="\n\n")
+    assert result.returncode == 0
+    assert result.stdout.count("[Enter] next tick") == 3  # the third prompt meets end of input
+
+
+def test_run_with_substitution_from_the_command_line(tmp_path, capsys):
+    path = write(tmp_path, """\
+        version: 1
+        root:
+          selector:
+            memory: true
+            children:
+              - {running: {name: push}}
+              - {log: {name: recover, message: recovered}}
+        """)
+    assert main(["run", str(path), "--max-ticks", "50", "--quiet",
+                 "--substitute", "*/push=running*2,failure"]) == 0
+    assert "recovered" in capsys.readouterr().out
+    assert main(["run", str(path), "--quiet", "--substitute", "*/psh=failure"]) == 2
+    assert "matches no node" in capsys.readouterr().err
+
+
+def test_argument_errors_exit_2_without_traceback():
+    result = cli("run", "demo", "--max-ticks", "-4")
+    assert result.returncode == 2
+    assert "non-negative" in result.stderr and "Traceback" not in result.stderr
+    result = cli("run", "nosuchtree")
+    assert result.returncode == 2
+    assert "no built-in tree 'nosuchtree'" in result.stderr

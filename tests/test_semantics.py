@@ -1,0 +1,175 @@
+"""Composite and decorator semantics, tested with scripted leaves (no world involved)."""
+
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+
+
+def tree(root: str, blackboard: str = "{}") -> str:
+    return textwrap.dedent(f"""\
+        version: 1
+        blackboard: {blackboard}
+        root: {root}
+        """)
+
+
+def statuses(records, path):
+    """The status of ``path`` after each tick."""
+    current, out = "INVALID", []
+    for record in records:
+        if record.get("type") == "tick":
+            current = record["changed"].get(path, current)
+            out.append(current)
+    return out
+
+
+def test_sequence_with_memory_resumes_running_child(run_tree):
+    result, records = run_tree(tree(
+        "{sequence: {memory: true, children: ["
+        "{scripted: {name: a, script: success}},"
+        "{scripted: {name: b, script: 'running*2,success'}}]}}"))
+    assert result.outcome == "SUCCESS"
+    assert result.ticks == 3
+    # with memory, a is not re-ticked while b runs: it succeeded once and stays SUCCESS
+    assert statuses(records, "sequence/a") == ["SUCCESS"] * 3
+
+
+def test_sequence_fails_at_first_failure_and_skips_the_rest(run_tree):
+    result, records = run_tree(tree(
+        "{sequence: {memory: false, children: [failure, {scripted: {name: later, "
+        "script: success}}]}}"))
+    assert result.outcome == "FAILURE"
+    assert statuses(records, "sequence/later") == ["INVALID"]
+
+
+def test_selector_falls_back_to_second_child(run_tree):
+    result, _ = run_tree(tree("{selector: {memory: true, children: [failure, success]}}"))
+    assert result.outcome == "SUCCESS"
+
+
+def test_selector_without_memory_preempts_running_lower_priority(run_tree):
+    # the first child fails twice, then succeeds: a reactive selector goes back to it and
+    # stops the still-running second child
+    result, records = run_tree(tree(
+        "{selector: {memory: false, children: ["
+        "{scripted: {name: high, script: 'failure*2,success'}},"
+        "{scripted: {name: low, script: running}}]}}"))
+    assert result.outcome == "SUCCESS"
+    assert result.ticks == 3
+    assert statuses(records, "selector/low") == ["RUNNING", "RUNNING", "INVALID"]
+
+
+@pytest.mark.parametrize(
+    ("policy", "extra", "scripts", "outcome", "ticks"),
+    [
+        ("success_on_all", "", ["success", "running,success"], "SUCCESS", 2),
+        ("success_on_one", "", ["running", "running,success"], "SUCCESS", 2),
+        ("success_on_all", "", ["running", "failure"], "FAILURE", 1),
+        ("success_on_selected", "selected: [b],", ["running", "running,success"], "SUCCESS", 2),
+        ("success_on_selected", "selected: [0],", ["running*3,success", "success"], "SUCCESS", 4),
+    ],
+)
+def test_parallel_policies(run_tree, policy, extra, scripts, outcome, ticks):
+    children = ", ".join(f"{{scripted: {{name: {n}, script: '{s}'}}}}"
+                         for n, s in zip("ab", scripts, strict=True))
+    result, _ = run_tree(tree(f"{{parallel: {{policy: {policy}, {extra} children: [{children}]}}}}"))
+    assert (result.outcome, result.ticks) == (outcome, ticks)
+
+
+def test_retry_reruns_a_failing_child_until_the_limit(run_tree):
+    ok, _ = run_tree(tree("{retry: {num_failures: 3, child: {scripted: "
+                          "{script: 'failure,failure,success'}}}}"))
+    assert (ok.outcome, ok.ticks) == ("SUCCESS", 3)
+    exhausted, _ = run_tree(tree("{retry: {num_failures: 2, child: failure}}"))
+    assert (exhausted.outcome, exhausted.ticks) == ("FAILURE", 2)
+
+
+def test_repeat_needs_n_successes_and_fails_through(run_tree):
+    result, _ = run_tree(tree("{repeat: {num_success: 3, child: success}}"))
+    assert (result.outcome, result.ticks) == ("SUCCESS", 3)
+    result, _ = run_tree(tree("{repeat: {num_success: 3, child: failure}}"))
+    assert (result.outcome, result.ticks) == ("FAILURE", 1)
+
+
+def test_timeout_counts_simulated_time(run_tree):
+    # 0.2 s at 50 ms per tick: the child runs on ticks 0-3 and is cut off on tick 4
+    result, records = run_tree(tree("{timeout: {seconds: 0.2, child: running}}"))
+    assert (result.outcome, result.ticks) == ("FAILURE", 5)
+    last = [r for r in records if r.get("type") == "tick"][-1]
+    assert last["feedback"]["timeout"] == "timed out after 0.2 s"
+    finished, _ = run_tree(tree("{timeout: {seconds: 1.0, child: {scripted: "
+                                "{script: 'running,success'}}}}"))
+    assert (finished.outcome, finished.ticks) == ("SUCCESS", 2)
+
+
+@pytest.mark.parametrize(
+    ("decorator", "child", "outcome"),
+    [
+        ("inverter", "success", "FAILURE"),
+        ("inverter", "failure", "SUCCESS"),
+        ("failure_is_success", "failure", "SUCCESS"),
+        ("success_is_failure", "success", "FAILURE"),
+        ("running_is_failure", "running", "FAILURE"),
+        ("running_is_success", "running", "SUCCESS"),
+    ],
+)
+def test_status_mapping_decorators(run_tree, decorator, child, outcome):
+    result, _ = run_tree(tree(f"{{{decorator}: {{child: {child}}}}}"))
+    assert result.outcome == outcome
+
+
+def test_one_shot_keeps_its_first_result(run_tree):
+    # repeat the one_shot: its child would fail the second time, but the shot is spent
+    result, records = run_tree(tree(
+        "{repeat: {num_success: 3, child: {one_shot: {child: "
+        "{scripted: {name: once, script: 'success,failure'}}}}}}"))
+    assert result.outcome == "SUCCESS"
+
+
+def test_eternal_guard_preempts_when_condition_fails(run_tree):
+    text = tree(
+        "{parallel: {policy: success_on_one, children: ["
+        "{sequence: {memory: true, children: [{wait: {ticks: 2}}, "
+        "{set_blackboard: {key: ok, value: false}}, running]}},"
+        "{eternal_guard: {condition: {check_blackboard: {key: ok, op: truthy}}, "
+        "child: {scripted: {name: work, script: running}}}}]}}",
+        blackboard="{ok: true}",
+    )
+    result, records = run_tree(text)
+    # wait succeeds on tick 2 and the sequence clears 'ok' in the same tick; the guard,
+    # ticked next in that tick, preempts its running child at once
+    assert result.outcome == "FAILURE"
+    assert result.ticks == 3
+    assert statuses(records, "parallel/eternal_guard/work")[-1] == "INVALID"
+
+
+def test_wait_ticks_and_seconds(run_tree):
+    result, _ = run_tree(tree("{wait: {ticks: 3}}"))
+    assert result.ticks == 4  # started on tick 0, three ticks later it is over
+    result, _ = run_tree(tree("{wait: {seconds: 0.5}}"))
+    assert result.ticks == 11
+
+
+def test_blackboard_set_check_and_references(run_tree):
+    text = tree(
+        "{sequence: {memory: true, children: ["
+        "{set_blackboard: {key: grip, value: '{firm}'}},"
+        "{check_blackboard: {key: grip, op: '>=', value: '{gentle}'}},"
+        "{log: {message: 'grip {grip} N'}}]}}",
+        blackboard="{firm: 14.0, gentle: 3.5}",
+    )
+    result, records = run_tree(text)
+    assert result.outcome == "SUCCESS"
+    changes = [r["blackboard"] for r in records if r.get("type") == "tick"]
+    assert changes[0] == {"grip": 14.0}
+    events = [e for r in records if r.get("type") == "tick" for e in r["events"]]
+    assert events[0]["message"] == "grip 14.0 N"
+
+
+def test_check_blackboard_fails_cleanly_on_incomparable_values(run_tree):
+    result, records = run_tree(tree("{check_blackboard: {key: a, op: '<', value: 3}}",
+                                    blackboard="{a: text}"))
+    assert result.outcome == "FAILURE"
+    assert result.faults == []
