@@ -11,8 +11,8 @@ import pytest
 
 os.environ["BT_ASSEMBLY_PLUGINS"] = "builtin"
 
-from bt_assembly import load_registry, load_tree_text  # noqa: E402
-from bt_assembly.runner import Runner  # noqa: E402
+from bt_assembly import load_registry, load_tree_text
+from bt_assembly.runner import Runner
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -74,7 +74,8 @@ def test_selector_without_memory_preempts_running_lower_priority(run_tree):
 def test_parallel_policies(run_tree, policy, extra, scripts, outcome, ticks):
     children = ", ".join(f"{{scripted: {{name: {n}, script: '{s}'}}}}"
                          for n, s in zip("ab", scripts, strict=True))
-    result, _ = run_tree(tree(f"{{parallel: {{policy: {policy}, {extra} children: [{children}]}}}}"))
+    root = f"{{parallel: {{policy: {policy}, {extra} children: [{children}]}}}}"
+    result, _ = run_tree(tree(root))
     assert (result.outcome, result.ticks) == (outcome, ticks)
 
 
@@ -122,7 +123,7 @@ def test_status_mapping_decorators(run_tree, decorator, child, outcome):
 
 def test_one_shot_keeps_its_first_result(run_tree):
     # repeat the one_shot: its child would fail the second time, but the shot is spent
-    result, records = run_tree(tree(
+    result, _ = run_tree(tree(
         "{repeat: {num_success: 3, child: {one_shot: {child: "
         "{scripted: {name: once, script: 'success,failure'}}}}}}"))
     assert result.outcome == "SUCCESS"
@@ -169,7 +170,7 @@ def test_blackboard_set_check_and_references(run_tree):
 
 
 def test_check_blackboard_fails_cleanly_on_incomparable_values(run_tree):
-    result, records = run_tree(tree("{check_blackboard: {key: a, op: '<', value: 3}}",
+    result, _ = run_tree(tree("{check_blackboard: {key: a, op: '<', value: 3}}",
                                     blackboard="{a: text}"))
     assert result.outcome == "FAILURE"
     assert result.faults == []
