@@ -29,7 +29,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_tree.py
 
 docs: $(STAMP)
-	$(BIN)/python tools/update_readme.py
+	$(BIN)/python -m bt_assembly.tree.reference README.md
 
 schema: $(STAMP)
 	$(BIN)/bt-assembly schema --out bt-assembly.schema.json

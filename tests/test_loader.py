@@ -1,0 +1,135 @@
+"""Loading valid trees: expansion of subtrees and includes, defaults, references, names."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import pytest
+
+from bt_assembly import load_tree, load_tree_text
+from bt_assembly.errors import TreeError
+from bt_assembly.tree.params import BlackboardRef
+
+
+def load(registry, text, **kwargs):
+    return load_tree_text(textwrap.dedent(text), registry, file="t.yaml", **kwargs)
+
+
+def test_defaults_are_filled_and_references_parsed(registry):
+    spec = load(registry, """\
+        version: 1
+        blackboard: {n: 2, msg: hi}
+        root:
+          sequence:
+            memory: true
+            children:
+              - retry: {child: {set_blackboard: {key: copy, value: "{n}"}}}
+              - log: {message: "{msg} {copy}"}
+        """)
+    retry, log = spec.root.children["children"]
+    assert retry.params == {"num_failures": 3}
+    assert retry.children["child"][0].params == {"key": "copy", "value": BlackboardRef("n")}
+    assert log.params == {"message": "{msg} {copy}", "level": "info"}
+    assert spec.tick_period_s == 0.05 and spec.scene is None and spec.name == "t"
+    json.dumps(spec.to_dict())  # the run log stores it
+
+
+def test_subtrees_expand_in_place_and_take_their_name(registry):
+    spec = load(registry, """\
+        version: 1
+        subtrees:
+          recover: {sequence: {memory: true, children: [success]}}
+          named: {sequence: {name: explicit, memory: true, children: [success]}}
+        root:
+          sequence:
+            memory: true
+            children:
+              - subtree: recover
+              - subtree: {ref: recover, name: again}
+              - subtree: named
+        """)
+    names = [n.name for n in spec.root.children["children"]]
+    assert names == ["recover", "again", "explicit"]
+    assert [n.path for n in spec.nodes()][:3] == ["sequence", "sequence/recover",
+                                                 "sequence/recover/success"]
+
+
+def test_include_a_root_and_a_subtree_with_blackboard_defaults(registry, tmp_path):
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "common.yaml").write_text(textwrap.dedent("""\
+        version: 1
+        blackboard: {speed: 0.1, grip: gentle}
+        subtrees:
+          firm: {set_blackboard: {key: grip, value: firm}}
+        root: {log: {message: "speed {speed}"}}
+        """))
+    main = tmp_path / "main.yaml"
+    main.write_text(textwrap.dedent("""\
+        version: 1
+        blackboard: {grip: none}
+        root:
+          sequence:
+            memory: true
+            children:
+              - include: lib/common.yaml
+              - include: {file: lib/common.yaml, subtree: firm, name: regrip}
+        """))
+    spec = load_tree(main, registry)
+    first, second = spec.root.children["children"]
+    assert first.type == "log" and second.name == "regrip"
+    assert spec.blackboard == {"grip": "none", "speed": 0.1}  # the including file wins
+    assert first.location.file.endswith("common.yaml") and first.location.line == 5
+    assert len(spec.files) == 2
+
+
+def test_reference_type_is_checked_against_the_initial_value(registry):
+    with pytest.raises(TreeError) as error:
+        load(registry, """\
+            version: 1
+            blackboard: {seconds: soon}
+            root: {wait: {seconds: "{seconds}"}}
+            """)
+    assert "blackboard key 'seconds' expects float, got str 'soon'" in str(error.value)
+
+
+def test_a_key_written_by_a_node_may_be_referenced(registry):
+    spec = load(registry, """\
+        version: 1
+        root:
+          sequence:
+            memory: true
+            children:
+              - set_blackboard: {key: later, value: 1}
+              - check_blackboard: {key: later, op: "==", value: 1}
+        """)
+    assert spec.root.children["children"][1].params["key"] == "later"
+
+
+def test_every_problem_is_reported_sorted_by_position(registry):
+    with pytest.raises(TreeError) as error:
+        load(registry, """\
+            version: 2
+            colour: red
+            root: {sequence: {memory: true, children: [nope, {wait: {}}]}}
+            """)
+    lines = str(error.value).splitlines()
+    assert lines == [
+        "t.yaml:1:10: unsupported version 2; this loader reads version 1",
+        "t.yaml:2:1: unknown top-level key 'colour'",
+        "t.yaml:3:44: unknown node type 'nope'",
+        "t.yaml:3:50: 'wait': give exactly one of 'ticks' and 'seconds'",
+    ]
+
+
+def test_yaml_anchors_and_merge_keys_work(registry):
+    spec = load(registry, """\
+        version: 1
+        subtrees:
+          base: &base {memory: true, children: [success]}
+        root:
+          sequence:
+            <<: *base
+            name: merged
+        """)
+    assert spec.root.name == "merged" and spec.root.params == {"memory": True}

@@ -1,0 +1,32 @@
+"""The README says what the code does: the generated reference, the quickstart, the examples."""
+
+from __future__ import annotations
+
+import re
+
+from bt_assembly.tree.reference import BEGIN, END, markdown
+
+from conftest import REPO, cli
+
+README = (REPO / "README.md").read_text(encoding="utf-8")
+
+
+def test_node_reference_matches_the_catalogue(registry):
+    section = README.split(BEGIN, 1)[1].split(END, 1)[0]
+    assert section.strip() == markdown(registry.catalogue).strip(), "run `make docs`"
+
+
+def test_quickstart_is_two_commands_and_ci_runs_the_test_one():
+    block = re.search(r"## Quickstart\n\n```sh\n(.*?)```", README, re.S).group(1)
+    commands = [line.split("#")[0].strip() for line in block.strip().splitlines()]
+    assert commands == ["make demo", "make test"]
+    ci = (REPO / ".ci" / "run").read_text()
+    assert re.search(r"^make test$", ci, re.M)
+
+
+def test_readme_substitution_example_runs():
+    command = re.search(r"^bt-assembly (run demo --substitute '([^']+)')$", README, re.M)
+    assert command, "the README's substitution example is missing"
+    result = cli("run", "demo", "--quiet", "--substitute", command.group(2))
+    assert result.returncode == 0, result.stderr
+    assert "slip declared" not in result.stdout  # the recovery branch never ran
