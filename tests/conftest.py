@@ -22,27 +22,36 @@ def registry():
     return load_registry("builtin")
 
 
+class Recorder:
+    """A tick observer that keeps every record (header, ticks, end) in ``records``."""
+
+    def __init__(self):
+        self.records: list[dict] = []
+
+    def on_start(self, header):
+        self.records.append(header)
+
+    def on_tick(self, record):
+        self.records.append(record)
+
+    def on_end(self, summary):
+        self.records.append(summary)
+
+
+def run_text(registry, text: str, *, max_ticks: int = 200, observers=(), **options):
+    """Load tree text and run it; returns (result, records)."""
+    spec = load_tree_text(text, registry, file="test.yaml")
+    recorder = Recorder()
+    runner = Runner(spec, registry, observers=[recorder, *observers], **options)
+    return runner.run(max_ticks), recorder.records
+
+
 @pytest.fixture
 def run_tree(registry):
-    """Load tree text and run it; returns (result, records)."""
+    """``run_text`` bound to the built-in registry."""
 
-    def run(text: str, *, max_ticks: int = 200, seed: int = 0, substitutions=()):
-        spec = load_tree_text(text, registry, file="test.yaml")
-        records: list[dict] = []
-
-        class Collect:
-            def on_start(self, header):
-                records.append(header)
-
-            def on_tick(self, record):
-                records.append(record)
-
-            def on_end(self, summary):
-                records.append(summary)
-
-        runner = Runner(spec, registry, seed=seed, substitutions=substitutions,
-                        observers=[Collect()])
-        return runner.run(max_ticks), records
+    def run(text: str, **options):
+        return run_text(registry, text, **options)
 
     return run
 

@@ -12,6 +12,8 @@ from bt_assembly.errors import UsageError
 from bt_assembly.runner import Runner
 from bt_assembly.tree.builder import Substitution
 
+from conftest import run_text
+
 
 class Explode(Behaviour):
     """Raise in the chosen lifecycle step."""
@@ -52,24 +54,8 @@ def test_registry():
     return load_registry("builtin", extra=[("test_nodes", TestPlugin())])
 
 
-def run(registry, text, **kwargs):
-    spec = load_tree_text(textwrap.dedent(text), registry, file="t.yaml")
-    records = []
-
-    class Collect:
-        def on_start(self, header):
-            records.append(header)
-
-        def on_tick(self, record):
-            records.append(record)
-
-        def on_end(self, summary):
-            records.append(summary)
-
-    observers = [Collect(), *kwargs.pop("observers", [])]
-    max_ticks = kwargs.pop("max", 100)
-    result = Runner(spec, registry, observers=observers, **kwargs).run(max_ticks)
-    return result, records
+def run(registry, text, *, max=100, **options):
+    return run_text(registry, textwrap.dedent(text), max_ticks=max, **options)
 
 
 @pytest.mark.parametrize("phase", ["initialise", "update"])
@@ -193,3 +179,24 @@ def test_duplicate_sibling_names_get_distinct_paths(registry):
                           "[success, success, success]}}\n", registry, file="t.yaml")
     assert [n.path for n in spec.nodes()] == ["sequence", "sequence/success",
                                               "sequence/success#2", "sequence/success#3"]
+
+
+def test_observers_chosen_in_the_tree_file_receive_every_tick(registry, tmp_path):
+    log = tmp_path / "logs" / "run.jsonl"
+    spec = load_tree_text(textwrap.dedent(f"""\
+        version: 1
+        plugins:
+          observers: [{{name: jsonl, params: {{path: "{log}"}}}}]
+        root: {{wait: {{ticks: 2}}}}
+        """), registry, file="t.yaml")
+    assert Runner(spec, registry).run(10).outcome == "SUCCESS"
+    lines = log.read_text().splitlines()
+    assert len(lines) == 1 + 3 + 1  # header, three ticks, end
+
+
+def test_observer_parameters_are_checked_at_load_time(registry):
+    from bt_assembly.errors import TreeError
+
+    with pytest.raises(TreeError, match="missing required parameter 'path' for observers"):
+        load_tree_text("version: 1\nplugins: {observers: [jsonl]}\nroot: success\n",
+                       registry, file="t.yaml")
