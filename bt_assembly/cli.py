@@ -20,7 +20,7 @@ from .errors import BtAssemblyError, TreeError
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
 from .runlog import JsonlLog, read_log
-from .runner import Runner
+from .runner import EXIT_CODES, Runner
 from .tree.builder import Substitution
 from .tree.loader import load_tree
 from .tree.reference import markdown
@@ -141,7 +141,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
             handler(record)
         if record["type"] == "end":
             outcome = record["outcome"]
-    return {"SUCCESS": 0, "FAILURE": 1, "TICK_LIMIT": 3}.get(outcome, 0)
+    return EXIT_CODES.get(outcome, 0)
 
 
 def _display_options(parser: argparse.ArgumentParser) -> None:

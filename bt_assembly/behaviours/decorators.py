@@ -49,18 +49,15 @@ class SimulatedTimeout(py_trees.decorators.Decorator):
         return self.decorated.status
 
 
-def _simple(name: str, cls: type, description: str) -> NodeType:
-    def build(request: BuildRequest) -> py_trees.behaviour.Behaviour:
-        return cls(name=request.name, child=request.children[0])
-
-    return NodeType(name=name, kind=NodeKind.DECORATOR, build=build, params=(_CHILD,),
-                    description=description)
-
-
 def _with(name: str, make: Callable[[BuildRequest], py_trees.behaviour.Behaviour],
           params: tuple[Param, ...], description: str) -> NodeType:
     return NodeType(name=name, kind=NodeKind.DECORATOR, build=make, params=(*params, _CHILD),
                     description=description)
+
+
+def _simple(name: str, cls: type, description: str) -> NodeType:
+    """A decorator with no parameter of its own, made by ``cls(name=..., child=...)``."""
+    return _with(name, lambda r: cls(name=r.name, child=r.children[0]), (), description)
 
 
 def _eternal_guard(request: BuildRequest) -> py_trees.behaviour.Behaviour:
