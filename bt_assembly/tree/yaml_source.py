@@ -137,7 +137,8 @@ class _Converter:
             where = _position(key_node.start_mark)
             if key in first_seen:
                 line, _ = first_seen[key]
-                self.problem(key_node, f"duplicate key '{key}' (first defined at line {line})")
+                what = "subtree name" if path == ("subtrees",) else "key"
+                self.problem(key_node, f"duplicate {what} '{key}' (first defined at line {line})")
                 continue
             first_seen[key] = where
             self.document.key_marks[(*path, key)] = where
