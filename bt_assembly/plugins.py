@@ -27,8 +27,8 @@ from . import hookspecs
 from .behaviour import Behaviour
 from .errors import UsageError, available, did_you_mean
 from .protocols import REQUIRED_METHODS
-from .tree.catalogue import Catalogue, NodeType, leaf_type
-from .tree.params import Param
+from .tree.catalogue import Catalogue, NodeKind, NodeType, leaf_type
+from .tree.params import Key, Param
 
 ENTRY_POINT_GROUP = "bt_assembly.plugins"
 ENV_VAR = "BT_ASSEMBLY_PLUGINS"
@@ -156,11 +156,23 @@ class Registry:
 
     def add_plugin(self, name: str, plugin: object, info: PluginInfo) -> None:
         """Register ``plugin`` (a module or object with hook implementations) under ``name``."""
+        if name in self.plugins:
+            info.status = "broken"
+            info.error = f"plugin name '{name}' is already used by another plugin"
+            self.plugins[f"{name} ({info.module})"] = info
+            return
         self.plugins[name] = info
         try:
             self.manager.register(plugin, name=name)
         except (pluggy.PluginValidationError, ValueError) as error:
             self._mark_broken(info, f"invalid hook implementation: {error}")
+            return
+        unknown = [caller.name for caller in self.manager.get_hookcallers(plugin) or []
+                   if not caller.has_spec()]
+        if unknown:
+            hooks = list(KINDS.values())
+            self._mark_broken(info, "; ".join(
+                f"unknown hook '{hook}'{did_you_mean(hook, hooks)}" for hook in unknown))
             return
         staged: list[Registration] = []
         try:
@@ -186,7 +198,8 @@ class Registry:
 
     def _mark_broken(self, info: PluginInfo, reason: str) -> None:
         info.status = "broken"
-        info.error = reason.splitlines()[0] if reason else "unknown error"
+        info.error = " ".join(line.strip() for line in reason.splitlines() if line.strip())
+        info.error = info.error or "unknown error"
         if self.manager.has_plugin(info.name):
             self.manager.unregister(name=info.name)
 
@@ -213,9 +226,14 @@ def _checked_factory(kind: str, name: str, factory: Any, plugin: str) -> Any:
     """Validate a factory for ``kind``; nodes are normalised to :class:`NodeType`."""
     if kind == "nodes":
         if isinstance(factory, NodeType):
-            return NodeType(**{**factory.__dict__, "name": name, "plugin": plugin})
-        if isinstance(factory, type) and issubclass(factory, Behaviour):
-            return leaf_type(name, factory, plugin=plugin)
+            node_type = NodeType(**{**factory.__dict__, "name": name, "plugin": plugin})
+        elif isinstance(factory, type) and issubclass(factory, Behaviour):
+            node_type = leaf_type(name, factory, plugin=plugin)
+        else:
+            node_type = None
+        if node_type is not None:
+            _check_declarations(node_type)
+            return node_type
         raise RegistrationError(
             f"node '{name}': expected a bt_assembly.Behaviour subclass or a NodeType, "
             f"got {factory!r}"
@@ -234,6 +252,28 @@ def _checked_factory(kind: str, name: str, factory: Any, plugin: str) -> Any:
     return factory
 
 
+def _check_declarations(node_type: NodeType) -> None:
+    """Reject a node type whose declarations would break the catalogue or the loader later."""
+    label = f"node '{node_type.name}'"
+    if not all(isinstance(p, Param) for p in node_type.params):
+        raise RegistrationError(f"{label}: PARAMS must be a tuple of bt_assembly.Param")
+    names = [p.name for p in node_type.params]
+    duplicated = sorted({n for n in names if names.count(n) > 1} | ({"name"} & set(names)))
+    if duplicated:
+        raise RegistrationError(f"{label}: parameter(s) {', '.join(duplicated)} declared twice "
+                                "('name' is implicit)")
+    for attribute, keys in (("READS", node_type.reads), ("WRITES", node_type.writes)):
+        if not all(isinstance(k, Key) for k in keys):
+            raise RegistrationError(f"{label}: {attribute} must be a tuple of bt_assembly.Key")
+        for key in keys:
+            if key.from_param is not None and key.from_param not in names:
+                raise RegistrationError(f"{label}: {attribute} names parameter "
+                                        f"'{key.from_param}', which is not declared")
+    if node_type.kind != NodeKind.LEAF and not any(p.is_child for p in node_type.params):
+        raise RegistrationError(f"{label}: a {node_type.kind.value} needs a 'node' or 'nodes' "
+                                "parameter for its children")
+
+
 def _allowed_names(spec: str | None, entry_points: Iterable[importlib.metadata.EntryPoint]):
     if spec is None or spec.strip() in ("", "all"):
         return None
@@ -249,7 +289,8 @@ def _allowed_names(spec: str | None, entry_points: Iterable[importlib.metadata.E
             allowed.add(token)
         else:
             raise UsageError(
-                f"{ENV_VAR} names unknown plugin '{token}'{did_you_mean(token, known)}; "
+                f"{ENV_VAR} names unknown plugin '{token}'"
+                f"{did_you_mean(token, known | {'builtin'})}; "
                 f"{available(known | {'builtin'})}"
             )
     return allowed
