@@ -44,6 +44,8 @@ TOP_LEVEL_KEYS = (
     "version", "name", "description", "tick_period_s", "scene", "plugins", "blackboard",
     "subtrees", "root",
 )
+#: The deepest tree accepted, counted after subtrees and includes are expanded.
+MAX_TREE_DEPTH = 150
 #: Loader directives: node-like entries expanded at load time, not node types.
 DIRECTIVES = ("subtree", "include")
 
@@ -79,6 +81,7 @@ class _Loader:
     include_stack: list[Path] = field(default_factory=list)
     subtree_stack: list[tuple[str, str]] = field(default_factory=list)
     scopes: dict[Path, _Scope] = field(default_factory=dict)
+    depth: int = 0
 
     # -- reporting ---------------------------------------------------------------------
 
@@ -161,6 +164,9 @@ class _Loader:
             if key not in ("file", "subtree", "name"):
                 self.error(document, (*path, key), f"unknown include parameter '{key}'"
                            f"{did_you_mean(key, ('file', 'subtree', 'name'))}", key=True)
+        if "\0" in params["file"]:
+            self.error(document, path, "include file name contains a NUL character")
+            return None
         target = (scope.directory / params["file"]).resolve()
         if target in self.include_stack:
             chain = " -> ".join(p.name for p in [*self.include_stack, target])
@@ -217,6 +223,17 @@ class _Loader:
         return node
 
     def node(self, scope: _Scope, raw: Any, path: YamlPath) -> NodeSpec | None:
+        if self.depth >= MAX_TREE_DEPTH:
+            self.error(scope.document, path, f"tree deeper than {MAX_TREE_DEPTH} levels "
+                       "(subtrees and includes expanded)")
+            return None
+        self.depth += 1
+        try:
+            return self._node(scope, raw, path)
+        finally:
+            self.depth -= 1
+
+    def _node(self, scope: _Scope, raw: Any, path: YamlPath) -> NodeSpec | None:
         document = scope.document
         if isinstance(raw, str):
             node_type, params, params_path = raw, {}, path
@@ -244,7 +261,8 @@ class _Loader:
             return self.include(scope, params, params_path)
         if node_type not in self.registry.catalogue:
             names = [*self.registry.catalogue.names(), *DIRECTIVES]
-            self.error(document, path, f"unknown node type '{node_type}'"
+            where = (*path, node_type) if isinstance(raw, dict) else path
+            self.error(document, where, f"unknown node type '{node_type}'"
                        f"{did_you_mean(node_type, names)}", key=isinstance(raw, dict))
             return None
         spec_type = self.registry.catalogue[node_type]
@@ -433,9 +451,10 @@ class _Loader:
     def period(self, document: YamlDocument, raw: Any) -> float:
         if raw is None:
             return 0.05
-        if isinstance(raw, bool) or not isinstance(raw, int | float) or not raw > 0:
-            self.error(document, ("tick_period_s",), f"'tick_period_s' expects a positive float, "
-                       f"got {raw!r}")
+        if (isinstance(raw, bool) or not isinstance(raw, int | float) or not 0 < raw < 3600
+                or raw != raw):
+            self.error(document, ("tick_period_s",), f"'tick_period_s' expects a positive float "
+                       f"below 3600 s, got {raw!r}")
             return 0.05
         return float(raw)
 

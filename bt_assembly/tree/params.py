@@ -8,6 +8,7 @@ behaviours read their values through them. A parameter given as ``"{key}"`` is a
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -134,6 +135,13 @@ def type_name(value: Any) -> str:
     )
 
 
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
 def type_problem(expected: str, value: Any, items: str | None = None) -> str | None:
     """Return a message when ``value`` does not have the tree-format type ``expected``."""
     ok = {
@@ -149,8 +157,8 @@ def type_problem(expected: str, value: Any, items: str | None = None) -> str | N
     }[expected]
     if not ok:
         return f"expects {expected}, got {type_name(value)} {value!r}"
-    if expected == "float" and value != value:  # NaN
-        return "expects a finite float, got nan"
+    if expected in ("int", "float") and not _finite(value):
+        return f"expects a finite {expected}, got {value!r}"[:120]
     if expected == "list" and items:
         for index, item in enumerate(value):
             problem = type_problem(items, item)

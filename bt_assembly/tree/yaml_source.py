@@ -35,6 +35,7 @@ _SAFE_SCALAR_TAGS = {
     "tag:yaml.org,2002:null",
     "tag:yaml.org,2002:timestamp",
 }
+_COLLECTION_TAGS = {"tag:yaml.org,2002:seq", "tag:yaml.org,2002:map"}
 
 
 @dataclass
@@ -101,6 +102,10 @@ class _Converter:
         self.document.value_marks[path] = _position(node.start_mark)
         if isinstance(node, yaml.ScalarNode):
             return self.scalar(node)
+        collection = isinstance(node, yaml.SequenceNode | yaml.MappingNode)
+        if collection and node.tag not in _COLLECTION_TAGS:
+            self.problem(node, f"unsupported YAML tag '{node.tag}'")
+            return None
         if isinstance(node, yaml.SequenceNode):
             return [self.convert(item, (*path, i), depth + 1) for i, item in enumerate(node.value)]
         if isinstance(node, yaml.MappingNode):
@@ -114,8 +119,9 @@ class _Converter:
             return None
         try:
             value = self.constructor.construct_object(node, deep=True)
-        except (yaml.YAMLError, ValueError, OverflowError) as error:
-            self.problem(node, f"invalid value {node.value!r}: {error}".splitlines()[0])
+        except Exception as error:  # PyYAML's constructors raise many types on bad tagged values
+            reason = getattr(error, "problem", None) or str(error) or type(error).__name__
+            self.problem(node, f"invalid value {node.value!r} for tag '{node.tag}': {reason}")
             return None
         if isinstance(value, datetime.date):
             return node.value  # dates stay text: the format is JSON-compatible
@@ -124,8 +130,8 @@ class _Converter:
     def mapping(self, node: yaml.MappingNode, path: Path, depth: int) -> dict[str, Any]:
         try:
             self.constructor.flatten_mapping(node)  # resolves YAML merge keys (<<)
-        except yaml.YAMLError as error:
-            self.problem(node, str(error).splitlines()[0])
+        except yaml.MarkedYAMLError as error:
+            self.problem(node, f"invalid merge key: {error.problem or error.context}")
         result: dict[str, Any] = {}
         first_seen: dict[str, tuple[int, int]] = {}
         for key_node, value_node in node.value:

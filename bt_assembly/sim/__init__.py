@@ -1,0 +1,1 @@
+"""The simulated world: scenes, arm and gripper control, sensors, magnets."""
