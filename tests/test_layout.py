@@ -19,7 +19,8 @@ NAMES = ["black", "blue", "red", "green"]
 def test_gap_of_rectangles():
     a = (0.0, 0.0, 0.075, 0.02, 0.0)
     assert math.isclose(rectangles_gap(a, (0.2, 0.0, 0.075, 0.02, 0.0)), 0.05)
-    assert rectangles_gap(a, (0.1, 0.0, 0.075, 0.02, math.pi / 2)) < 0  # a T crossing
+    assert rectangles_gap(a, (0.05, 0.0, 0.075, 0.02, math.pi / 2)) < 0  # a cross
+    assert rectangles_gap(a, (0.1, 0.0, 0.075, 0.02, math.pi / 2)) == pytest.approx(0.005)
     assert rectangles_gap(a, (0.0, 0.05, 0.075, 0.02, 0.0)) == pytest.approx(0.01)
 
 
