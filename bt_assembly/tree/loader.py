@@ -46,6 +46,8 @@ TOP_LEVEL_KEYS = (
 )
 #: The deepest tree accepted, counted after subtrees and includes are expanded.
 MAX_TREE_DEPTH = 150
+#: The most nodes a tree may expand to (subtrees referenced twice double their subtree).
+MAX_TREE_NODES = 20_000
 #: Loader directives: node-like entries expanded at load time, not node types.
 DIRECTIVES = ("subtree", "include")
 
@@ -82,6 +84,7 @@ class _Loader:
     subtree_stack: list[tuple[str, str]] = field(default_factory=list)
     scopes: dict[Path, _Scope] = field(default_factory=dict)
     depth: int = 0
+    count: int = 0
 
     # -- reporting ---------------------------------------------------------------------
 
@@ -223,6 +226,12 @@ class _Loader:
         return node
 
     def node(self, scope: _Scope, raw: Any, path: YamlPath) -> NodeSpec | None:
+        self.count += 1
+        if self.count > MAX_TREE_NODES:
+            if self.count == MAX_TREE_NODES + 1:
+                self.error(scope.document, path, f"tree expands to more than {MAX_TREE_NODES} "
+                           "nodes (subtrees and includes expanded)")
+            return None
         if self.depth >= MAX_TREE_DEPTH:
             self.error(scope.document, path, f"tree deeper than {MAX_TREE_DEPTH} levels "
                        "(subtrees and includes expanded)")

@@ -24,8 +24,9 @@ Path = tuple[str | int, ...]
 MAX_VALUES = 200_000
 #: Upper bound on nesting depth of mappings and lists.
 MAX_DEPTH = 200
-#: Upper bound on the size of a tree file, in bytes.
-MAX_BYTES = 10_000_000
+#: Upper bound on the size of a tree file, in bytes (a 200-node tree is about 10 kB; PyYAML
+#: composes about 100 kB/s of dense values, so this bounds the time spent on a hostile file).
+MAX_BYTES = 1_000_000
 
 _SAFE_SCALAR_TAGS = {
     "tag:yaml.org,2002:str",
@@ -128,13 +129,24 @@ class _Converter:
         return value
 
     def mapping(self, node: yaml.MappingNode, path: Path, depth: int) -> dict[str, Any]:
+        explicit = sum(1 for key, _ in node.value if key.tag != "tag:yaml.org,2002:merge")
         try:
             self.constructor.flatten_mapping(node)  # resolves YAML merge keys (<<)
         except yaml.MarkedYAMLError as error:
             self.problem(node, f"invalid merge key: {error.problem or error.context}")
+        # flatten_mapping puts the merged pairs first; explicit keys override them (YAML 1.1)
+        merged_count = len(node.value) - explicit
         result: dict[str, Any] = {}
         first_seen: dict[str, tuple[int, int]] = {}
-        for key_node, value_node in node.value:
+        merged_keys: set[str] = set()
+        for index, (key_node, value_node) in enumerate(node.value):
+            from_merge = index < merged_count
+            if (isinstance(key_node, yaml.ScalarNode) and key_node.value in merged_keys
+                    and (from_merge or key_node.value not in first_seen)):
+                if from_merge:
+                    continue  # an earlier merged mapping wins over a later one
+                merged_keys.discard(key_node.value)
+                result.pop(key_node.value, None)
             if not isinstance(key_node, yaml.ScalarNode) or key_node.tag != "tag:yaml.org,2002:str":
                 shown = key_node.value if isinstance(key_node, yaml.ScalarNode) else "a collection"
                 self.problem(key_node, f"mapping keys must be strings, got {shown!r}")
@@ -146,7 +158,10 @@ class _Converter:
                 what = "subtree name" if path == ("subtrees",) else "key"
                 self.problem(key_node, f"duplicate {what} '{key}' (first defined at line {line})")
                 continue
-            first_seen[key] = where
+            if from_merge:
+                merged_keys.add(key)
+            else:
+                first_seen[key] = where
             self.document.key_marks[(*path, key)] = where
             result[key] = self.convert(value_node, (*path, key), depth + 1)
         return result

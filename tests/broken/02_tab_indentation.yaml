@@ -1,4 +1,5 @@
 # expect: YAML syntax error
+# at: 6:1
 version: 1
 root:
   sequence:

@@ -1,4 +1,5 @@
 # expect: unknown top-level key 'subtree' (did you mean 'subtrees'?)
+# at: 4:1
 version: 1
 subtree:
   x: success

@@ -1,4 +1,5 @@
 # expect: missing 'root'
+# at: 3:1
 version: 1
 name: rootless
 subtrees:

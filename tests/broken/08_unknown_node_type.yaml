@@ -1,4 +1,5 @@
 # expect: unknown node type 'sequense' (did you mean 'sequence'?)
+# at: 5:3
 version: 1
 root:
   sequense:

@@ -1,4 +1,5 @@
 # expect: missing required parameter 'memory' for 'sequence'
+# at: 6:5
 version: 1
 root:
   sequence:

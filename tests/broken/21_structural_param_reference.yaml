@@ -1,4 +1,5 @@
 # expect: parameter 'memory' of 'sequence' cannot be a blackboard reference
+# at: 7:13
 version: 1
 blackboard: {m: true}
 root:

@@ -1,4 +1,5 @@
 # expect: subtree cycle: a -> b -> a
+# at: 8:51
 version: 1
 subtrees:
   a:

@@ -1,4 +1,5 @@
 # expect: cannot include 'includes/does_not_exist.yaml': No such file or directory
+# at: 5:12
 version: 1
 root:
   include: {file: includes/does_not_exist.yaml}

@@ -1,4 +1,5 @@
-# expect: duplicate key 'recover' (first defined at line 4)
+# expect: duplicate subtree name 'recover' (first defined at line 5)
+# at: 6:3
 version: 1
 subtrees:
   recover: success

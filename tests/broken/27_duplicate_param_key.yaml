@@ -1,4 +1,5 @@
-# expect: duplicate key 'ticks' (first defined at line 4)
+# expect: duplicate key 'ticks' (first defined at line 5)
+# at: 6:10
 version: 1
 root:
   wait: {ticks: 2,

@@ -1,5 +1,7 @@
-# expect: unsupported YAML tag
+# expect: unsupported YAML tag 'tag:yaml.org,2002:python/name:os.system'
+# at: 7:14
+# The safe loader never resolves Python tags; the loader reports the tag instead of dropping it.
 version: 1
 root:
   log:
-    message: !!python/object/apply:os.system ["echo pwned"]
+    message: !!python/name:os.system ""

@@ -5,6 +5,7 @@
 # expect: missing required parameter 'message' for 'log'
 # expect: unknown blackboard key 'nowhere'
 # expect: duplicate key 'seconds'
+# at: 9:10
 version: 3
 tick_period: 0.1
 root:

@@ -1,0 +1,6 @@
+# expect: invalid blackboard key 'grip mm'
+# at: 5:3
+version: 1
+blackboard:
+  grip mm: 5.0
+root: success

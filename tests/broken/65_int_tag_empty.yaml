@@ -1,0 +1,5 @@
+# expect: invalid value ''
+# at: 5:17
+version: 1
+root:
+  wait: {ticks: !!int ""}

@@ -1,0 +1,5 @@
+# expect: invalid value 'tomorrow'
+# at: 5:18
+version: 1
+root:
+  log: {message: !!timestamp tomorrow}
