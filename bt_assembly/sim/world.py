@@ -1,0 +1,344 @@
+"""The assembly world: the xArm-7 scene that trees run against, one control period per tick.
+
+Task Description:
+    An xArm-7 with a position-controlled parallel gripper and a fingertip load cell stands at
+    the origin of a table. Four 0.15 x 0.04 x 0.04 m blocks (black, blue, red, green) with
+    magnetic connectors at both ends lie in the block area; a heavy stack of paper reams lies
+    beyond it, at +y. The task (the paper's section II): pick the black block, mate it with the
+    blue one, push the heavy object with the assembly.
+
+Randomizations (``reset(seed)``, all drawn from ``numpy.random.default_rng(seed)``):
+    - block positions and yaws: :func:`bt_assembly.sim.layout.sample_layout` (reachable,
+      non-overlapping, connector ends free);
+    - with ``randomize`` on, within :data:`RANGES`: pad-block static friction (and the kinetic
+      one as a fraction of it), block-table and heavy-table friction, the heavy object's mass.
+
+Success Conditions (ground truth, for tests and evaluation):
+    black and blue latched (:meth:`AssemblyWorld.latched`) and the heavy object displaced by
+    the push (:meth:`AssemblyWorld.heavy_displacement_m`).
+
+Stepping: ``step(period_s)`` runs ``period_s / physics_timestep_s`` physics steps. Before each
+one the arm controller and the gripper write their servo commands; after each one the magnets
+latch or release, the held block's pad pairs switch between static and kinetic friction, and
+the load cell is sampled every 4 ms (250 Hz), its 20 Hz output kept for the slip detectors. A
+non-finite state or a MuJoCo instability warning raises :class:`SimulationError`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from ..errors import BtAssemblyError, UsageError
+from ..protocols import BlockPose, CameraFrame
+from ..resources import scenes_dir
+from ..tree.params import Param
+from .arm import HOME_Q, ArmController, ArmKinematics, Gripper
+from .camera import CameraRig
+from .friction import StaticKineticFriction, pair_index
+from .layout import LayoutConfig, sample_layout
+from .load_cell import LoadCell, LoadCellConfig
+from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
+
+BLOCKS = ("black", "blue", "red", "green")
+PADS = ("left_pad", "right_pad")
+LOAD_CELL_PERIOD_S = 0.004  # 250 Hz, the paper's acquisition rate
+
+#: Randomization ranges (uniform) used by ``reset`` when ``randomize`` is on; the midpoints
+#: are the values used when it is off.
+RANGES: dict[str, tuple[float, float]] = {
+    "pad_mu_static": (0.55, 0.75),
+    "kinetic_ratio": (0.75, 0.9),  # mu_kinetic / mu_static, typical of rubber on PLA
+    "block_table_mu": (0.3, 0.5),
+    "heavy_table_mu": (0.27, 0.33),
+    "heavy_mass_kg": (2.6, 3.4),
+}
+
+#: The heavy object's footprint as a layout keep-out (center, half sizes, yaw), from the scene.
+HEAVY_KEEP_OUT = (0.45, 0.33, 0.1485, 0.105, 0.0)
+
+
+class SimulationError(BtAssemblyError):
+    """The physics diverged or became unstable; the message names the time and the cause."""
+
+    exit_code = 4
+
+
+@dataclass
+class EpisodeParameters:
+    """The physical parameters drawn for one episode (recorded in run logs)."""
+
+    seed: int
+    pad_mu_static: float
+    pad_mu_kinetic: float
+    block_table_mu: float
+    heavy_table_mu: float
+    heavy_mass_kg: float
+    layout: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+
+
+def _unit(rng: np.random.Generator | None, key: str) -> float:
+    low, high = RANGES[key]
+    return float(rng.uniform(low, high)) if rng is not None else (low + high) / 2
+
+
+class AssemblyWorld:
+    """The assembly scene behind the :class:`bt_assembly.protocols.World` protocol.
+
+    Args:
+        physics_timestep_s: physics step; must divide the load cell's 4 ms period.
+        randomize: draw friction and mass from :data:`RANGES` on reset (else midpoints).
+        heavy_mass_kg: fix the heavy object's mass instead of drawing it.
+        load_cell_noise_n: the load cell's noise standard deviation.
+        load_cell_bandwidth_hz: the load cell's first-order bandwidth.
+        load_cell_offset_n: the load cell's zero offset.
+        magnet_strength_n: tensile strength of a connector latch.
+        scene_file: an MJCF file to load instead of ``scenes/assembly.xml`` (same names).
+    """
+
+    PARAMS = (
+        Param("physics_timestep_s", "float", "Physics step; must divide 4 ms.", default=0.001,
+              minimum=0.00025, maximum=0.004, blackboard=False),
+        Param("randomize", "bool", "Randomize friction and mass on reset.", default=True,
+              blackboard=False),
+        Param("heavy_mass_kg", "float", "Heavy object mass (drawn when null).", default=None,
+              minimum=0.1, maximum=50.0, blackboard=False),
+        Param("load_cell_noise_n", "float", "Load-cell noise std.", default=0.01, minimum=0.0,
+              maximum=5.0, blackboard=False),
+        Param("load_cell_bandwidth_hz", "float", "Load-cell bandwidth.", default=40.0,
+              minimum=1.0, maximum=124.0, blackboard=False),
+        Param("load_cell_offset_n", "float", "Load-cell zero offset.", default=0.0,
+              minimum=-5.0, maximum=5.0, blackboard=False),
+        Param("magnet_strength_n", "float", "Tensile strength of a latch.", default=15.0,
+              minimum=0.1, maximum=1000.0, blackboard=False),
+        Param("scene_file", "str", "Another MJCF file with the same names.", default=None,
+              blackboard=False),
+    )
+
+    def __init__(self, **params: Any):
+        self.params = _validated(self.PARAMS, params)
+        dt = self.params["physics_timestep_s"]
+        ratio = LOAD_CELL_PERIOD_S / dt
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise UsageError(f"scene 'assembly': physics_timestep_s={dt} must divide the load "
+                             f"cell's {LOAD_CELL_PERIOD_S * 1000:g} ms period")
+        self._load_cell_every = round(ratio)
+        path = Path(self.params["scene_file"] or scenes_dir() / "assembly.xml")
+        try:
+            self.model = mujoco.MjModel.from_xml_path(str(path))
+        except (ValueError, OSError) as error:
+            raise UsageError(f"scene '{path}': {error}".splitlines()[0]) from None
+        self.model.opt.timestep = dt
+        self.data = mujoco.MjData(self.model)
+        self.kinematics = ArmKinematics(self.model)
+        self.arm = ArmController(self.kinematics, self.data)
+        self.gripper = Gripper(self.model)
+        self.magnets = MagnetSystem(
+            self.model, [f"{b}_conn_{end}" for b in BLOCKS for end in "ab"],
+            MagnetConfig(strength_n=self.params["magnet_strength_n"]))
+        self.load_cell = LoadCell(LoadCellConfig(
+            noise_std_n=self.params["load_cell_noise_n"],
+            bandwidth_hz=self.params["load_cell_bandwidth_hz"],
+            offset_n=self.params["load_cell_offset_n"]))
+        self.cameras = CameraRig(self.model)
+        self._body = {b: self.model.body(b).id for b in (*BLOCKS, "heavy")}
+        self._qpos_adr = {b: int(self.model.jnt_qposadr[self.model.body_jntadr[self._body[b]]])
+                          for b in self._body}
+        self._pad_geoms = {self.model.geom(p).id for p in PADS}
+        self._block_geoms = {self.model.geom(f"{b}_block").id: b for b in BLOCKS}
+        self._pad_pairs = {(p, b): pair_index(self.model, p, f"{b}_block")
+                           for p in PADS for b in BLOCKS}
+        self._friction: dict[tuple[str, str], StaticKineticFriction] = {}
+        self._steps = 0
+        self.events: list[MagnetEvent] = []
+        self.load_cell_samples: list[tuple[float, float]] = []
+        self.episode: EpisodeParameters | None = None
+        self._heavy_start = np.zeros(3)
+
+    # -- the World protocol ------------------------------------------------------------
+
+    def reset(self, seed: int) -> None:
+        """Start an episode: lay out the blocks, draw the physics, home the arm, settle."""
+        rng = np.random.default_rng(seed) if self.params["randomize"] else None
+        mujoco.mj_resetData(self.model, self.data)
+        mu_s = _unit(rng, "pad_mu_static")
+        episode = EpisodeParameters(
+            seed=seed,
+            pad_mu_static=mu_s,
+            pad_mu_kinetic=mu_s * _unit(rng, "kinetic_ratio"),
+            block_table_mu=_unit(rng, "block_table_mu"),
+            heavy_table_mu=_unit(rng, "heavy_table_mu"),
+            heavy_mass_kg=self.params["heavy_mass_kg"] or _unit(rng, "heavy_mass_kg"),
+        )
+        self._set_physics(episode)  # first: mj_setConst overwrites data.qpos with qpos0
+        layout = sample_layout(list(BLOCKS), seed, LayoutConfig(keep_out=(HEAVY_KEEP_OUT,)))
+        for placement in layout:
+            adr = self._qpos_adr[placement.name]
+            self.data.qpos[adr:adr + 3] = (placement.x_m, placement.y_m, 0.02)
+            self.data.qpos[adr + 3:adr + 7] = (math.cos(placement.yaw_rad / 2), 0.0, 0.0,
+                                               math.sin(placement.yaw_rad / 2))
+            episode.layout[placement.name] = (placement.x_m, placement.y_m, placement.yaw_rad)
+        self.data.qpos[self.kinematics.qpos_adr] = HOME_Q
+        mujoco.mj_forward(self.model, self.data)
+        self.arm.reset(self.data)
+        self.gripper.reset(self.data)
+        self.gripper.open()
+        self.magnets.reset(self.data)
+        self.load_cell.reset(seed)
+        self._friction = {key: StaticKineticFriction(self.model, pair,
+                                                     mu_static=episode.pad_mu_static,
+                                                     mu_kinetic=episode.pad_mu_kinetic)
+                          for key, pair in self._pad_pairs.items()}
+        self.episode = episode
+        self._steps = 0
+        self.events = []
+        self.load_cell_samples = []
+        self._run_steps(round(0.2 / self.model.opt.timestep))  # let the blocks settle
+        self.data.time = 0.0
+        self._steps = 0
+        self.arm.reset(self.data)  # the controllers' clocks start again from t = 0
+        self.gripper.reset(self.data)
+        self.gripper.open()
+        self.load_cell.reset(seed)
+        self.load_cell_samples = []
+        self._heavy_start = self.data.xpos[self._body["heavy"]].copy()
+
+    def step(self, period_s: float) -> None:
+        """Advance by one control period (whole physics steps)."""
+        steps = period_s / self.model.opt.timestep
+        if abs(steps - round(steps)) > 1e-6 or steps < 1:
+            raise UsageError(f"control period {period_s} s is not a whole number of "
+                             f"{self.model.opt.timestep} s physics steps")
+        self.load_cell_samples = []
+        self._run_steps(round(steps))
+
+    def close(self) -> None:
+        self.cameras.close()
+
+    # -- observations --------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """TCP position (m) and rotation matrix in the world frame."""
+        return self.kinematics.tcp_pose(self.data)
+
+    def load_cell_n(self) -> float:
+        """The latest 20 Hz load-cell reading (N); NaN before the first one."""
+        return self.load_cell.output_n
+
+    def camera(self, name: str = "wrist_cam", width: int = 640, height: int = 480
+               ) -> CameraFrame:
+        """An RGB-D frame from ``wrist_cam`` or ``overview``."""
+        return self.cameras.capture(self.data, name, width, height)
+
+    # -- ground truth --------------------------------------------------------------------
+
+    def block_pose(self, block: str) -> BlockPose:
+        """The true pose of a block (yaw folded to [-pi/2, pi/2): the block is symmetric)."""
+        body = self._body[block]
+        rotation = self.data.xmat[body].reshape(3, 3)
+        yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+        yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2
+        return BlockPose(tuple(float(v) for v in self.data.xpos[body]), yaw)
+
+    def block_in_tcp(self, block: str) -> np.ndarray:
+        """A block's center in the TCP frame (m): its change while held is slip in the fingers."""
+        position, rotation = self.tcp_pose()
+        return rotation.T @ (self.data.xpos[self._body[block]] - position)
+
+    def latched(self, first: str, second: str) -> bool:
+        """Whether two blocks are held together by their magnets."""
+        return self.magnets.latched(self._body[first], self._body[second])
+
+    def heavy_displacement_m(self) -> float:
+        """How far the heavy object has moved on the table since the episode started (m)."""
+        moved = self.data.xpos[self._body["heavy"]] - self._heavy_start
+        return float(np.linalg.norm(moved[:2]))
+
+    def blocks_between_pads(self) -> set[str]:
+        """The blocks touching a pad now."""
+        held = set()
+        for contact in self.data.contact[: self.data.ncon]:
+            geoms = {int(contact.geom1), int(contact.geom2)}
+            if geoms & self._pad_geoms:
+                held |= {self._block_geoms[g] for g in geoms if g in self._block_geoms}
+        return held
+
+    # -- internals -----------------------------------------------------------------------
+
+    def _set_physics(self, episode: EpisodeParameters) -> None:
+        model = self.model
+        for pair in self._pad_pairs.values():
+            model.pair_friction[pair, 0:2] = episode.pad_mu_static
+        for block in BLOCKS:
+            model.pair_friction[pair_index(model, "table", f"{block}_block"), 0:2] = \
+                episode.block_table_mu
+        model.pair_friction[pair_index(model, "table", "heavy_box"), 0:2] = episode.heavy_table_mu
+        heavy = self._body["heavy"]
+        scale = episode.heavy_mass_kg / model.body_mass[heavy]
+        model.body_mass[heavy] = episode.heavy_mass_kg
+        model.body_inertia[heavy] *= scale
+        mujoco.mj_setConst(model, self.data)
+
+    def _run_steps(self, count: int) -> None:
+        model, data = self.model, self.data
+        active = [self._friction[(p, b)] for b in self.blocks_between_pads() for p in PADS]
+        for _ in range(count):
+            self.arm.apply(data, data.time)
+            self.gripper.apply(data, data.time)
+            mujoco.mj_step(model, data)
+            self._steps += 1
+            for friction in active:
+                friction.update(model, data)
+            events = self.magnets.update(data)
+            if events:
+                self.events.extend(events)
+            if self._steps % self._load_cell_every == 0:
+                force = self.gripper.load_cell_n(data)
+                self.load_cell.sample(force, self._steps * model.opt.timestep)
+                if self.load_cell.new_output:
+                    self.load_cell_samples.append((self.load_cell.output_t_s,
+                                                   self.load_cell.output_n))
+        self._check_stable()
+
+    def _check_stable(self) -> None:
+        warnings = {
+            "BADQACC": mujoco.mjtWarning.mjWARN_BADQACC,
+            "BADQPOS": mujoco.mjtWarning.mjWARN_BADQPOS,
+            "BADQVEL": mujoco.mjtWarning.mjWARN_BADQVEL,
+            "CONTACTFULL": mujoco.mjtWarning.mjWARN_CONTACTFULL,
+            "CNSTRFULL": mujoco.mjtWarning.mjWARN_CNSTRFULL,
+        }
+        for name, index in warnings.items():
+            if self.data.warning[index].number > 0:
+                raise SimulationError(f"physics unstable at t={self.data.time:.3f} s: MuJoCo "
+                                      f"warning {name} (try a smaller physics_timestep_s)")
+        if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
+            raise SimulationError(f"physics diverged at t={self.data.time:.3f} s: non-finite "
+                                  "state")
+
+
+def _validated(declared: tuple[Param, ...], params: dict[str, Any]) -> dict[str, Any]:
+    """Check keyword parameters against declarations (the same checks a tree file gets)."""
+    by_name = {p.name: p for p in declared}
+    for key in params:
+        if key not in by_name:
+            raise UsageError(f"scene 'assembly': unknown parameter '{key}'; "
+                             f"available: {', '.join(by_name)}")
+    values = {p.name: params.get(p.name, p.default) for p in declared}
+    for name, value in values.items():
+        param = by_name[name]
+        if value is None and param.default is None:
+            continue
+        problem = param.check(value)
+        if problem:
+            raise UsageError(f"scene 'assembly': parameter '{name}' {problem}")
+    return values
