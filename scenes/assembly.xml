@@ -16,7 +16,7 @@
 -->
 <mujoco model="assembly">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="50"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="50"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
     <quality shadowsize="2048"/>

@@ -78,6 +78,11 @@ def pair_index(model: mujoco.MjModel, geom1: str, geom2: str) -> int:
         "add an explicit <contact><pair .../></contact> so its friction can be set")
 
 
+def _skew(w: np.ndarray) -> np.ndarray:
+    """The matrix S with S @ r == cross(w, r)."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
 class ContactSpeed:
     """Measures the tangential relative speed of two geoms at their contact point.
 
@@ -103,36 +108,27 @@ class ContactSpeed:
 
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> float | None:
         """Return the tangential relative speed in m/s, or None without contact."""
-        best: float | None = None
         ncon = data.ncon
         if ncon == 0:
             return None
-        contact = data.contact
-        geoms = contact.geom
-        for c in range(ncon):
-            g1, g2 = int(geoms[c, 0]), int(geoms[c, 1])
-            if g1 not in self._pair or g2 not in self._pair or g1 == g2:
-                continue
-            if best is None:
-                mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, self.geom1,
-                                         self._vel1, 0)
-                mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, self.geom2,
-                                         self._vel2, 0)
-            pos = contact.pos[c]
-            rel = (self._point_velocity(data, self.geom2, self._vel2, pos)
-                   - self._point_velocity(data, self.geom1, self._vel1, pos))
-            normal = contact.frame[c, 0:3]
-            tangential = rel - float(rel @ normal) * normal
-            speed = float(np.sqrt(tangential @ tangential))
-            if best is None or speed > best:
-                best = speed
-        return best
-
-    @staticmethod
-    def _point_velocity(data: mujoco.MjData, geom: int, vel: np.ndarray,
-                        point: np.ndarray) -> np.ndarray:
-        # vel is (angular, linear) at the geom's frame origin, world orientation.
-        return vel[3:] + np.cross(vel[:3], point - data.geom_xpos[geom])
+        geoms = data.contact.geom[:ncon]
+        mask = (((geoms[:, 0] == self.geom1) & (geoms[:, 1] == self.geom2))
+                | ((geoms[:, 0] == self.geom2) & (geoms[:, 1] == self.geom1)))
+        if not mask.any():
+            return None
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, self.geom1,
+                                 self._vel1, 0)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_GEOM, self.geom2,
+                                 self._vel2, 0)
+        points = data.contact.pos[:ncon][mask]
+        normals = data.contact.frame[:ncon][mask][:, 0:3]
+        # velocity of each geom at the contact points: v + omega x r, with omega x r written
+        # as r @ skew(omega).T (np.cross costs tens of microseconds on small arrays)
+        rel = (self._vel2[3:] - self._vel1[3:]
+               + (points - data.geom_xpos[self.geom2]) @ _skew(self._vel2[:3]).T
+               - (points - data.geom_xpos[self.geom1]) @ _skew(self._vel1[:3]).T)
+        tangential = rel - np.sum(rel * normals, axis=1, keepdims=True) * normals
+        return float(np.sqrt(np.max(np.sum(tangential * tangential, axis=1))))
 
 
 class StaticKineticFriction:

@@ -121,8 +121,12 @@ class MagnetSystem:
             if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
                 pair = (int(self.model.eq_obj1id[i]), int(self.model.eq_obj2id[i]))
                 self._welds[pair] = i
+        self._site_ids = np.array([c.site_id for c in self._connectors], dtype=int)
+        bodies = np.array([c.body_id for c in self._connectors])
+        self._candidate = bodies[:, None] != bodies[None, :]  # connectors of different blocks
         self._cos_capture = math.cos(math.radians(self.config.capture_angle_deg))
         self.latches: list[Latch] = []
+        self._calls = 0
         # pairs just pulled apart may not re-latch until they leave the capture distance
         self._separating: set[tuple[str, str]] = set()
 
@@ -140,7 +144,16 @@ class MagnetSystem:
 
     def update(self, data: mujoco.MjData) -> list[MagnetEvent]:
         """Make and break latches for the current state; returns what changed."""
-        events = self._break_overloaded(data)
+        self._calls += 1
+        # the weld force is read every fifth call: a latch is overloaded for a while, not once
+        check_strength = self.latches and self._calls % 5 == 0
+        events = self._break_overloaded(data) if check_strength else []
+        # one vectorized distance test first: most steps no connector is near another
+        points = data.site_xpos[self._site_ids]
+        gaps = points[:, None, :] - points[None, :, :]
+        near = np.einsum("ijk,ijk->ij", gaps, gaps) <= self.config.capture_distance_m ** 2
+        if not (self._separating or np.any(near & self._candidate)):
+            return events
         busy = {c.name for latch in self.latches for c in (latch.first, latch.second)}
         free = [c for c in self._connectors if c.name not in busy]
         for i, first in enumerate(free):

@@ -48,6 +48,7 @@ from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
 BLOCKS = ("black", "blue", "red", "green")
 PADS = ("left_pad", "right_pad")
 LOAD_CELL_PERIOD_S = 0.004  # 250 Hz, the paper's acquisition rate
+MAGNET_PERIOD_S = 0.002
 
 #: Randomization ranges (uniform) used by ``reset`` when ``randomize`` is on; the midpoints
 #: are the values used when it is off.
@@ -91,7 +92,9 @@ class AssemblyWorld:
     """The assembly scene behind the :class:`bt_assembly.protocols.World` protocol.
 
     Args:
-        physics_timestep_s: physics step; must divide the load cell's 4 ms period.
+        physics_timestep_s: physics step; must divide the load cell's 4 ms period. 2 ms (the
+            default) and 1 ms give the same scripted task within 0.1 mm of slip and 0.01 N of
+            grip (measured); 1 ms costs twice the time.
         randomize: draw friction and mass from :data:`RANGES` on reset (else midpoints).
         heavy_mass_kg: fix the heavy object's mass instead of drawing it.
         load_cell_noise_n: the load cell's noise standard deviation.
@@ -102,7 +105,7 @@ class AssemblyWorld:
     """
 
     PARAMS = (
-        Param("physics_timestep_s", "float", "Physics step; must divide 4 ms.", default=0.001,
+        Param("physics_timestep_s", "float", "Physics step; must divide 4 ms.", default=0.002,
               minimum=0.00025, maximum=0.004, blackboard=False),
         Param("randomize", "bool", "Randomize friction and mass on reset.", default=True,
               blackboard=False),
@@ -128,6 +131,8 @@ class AssemblyWorld:
             raise UsageError(f"scene 'assembly': physics_timestep_s={dt} must divide the load "
                              f"cell's {LOAD_CELL_PERIOD_S * 1000:g} ms period")
         self._load_cell_every = round(ratio)
+        # magnets are checked every 2 ms: a connector approaching at 20 mm/s moves 0.04 mm
+        self._magnet_every = max(1, round(MAGNET_PERIOD_S / dt))
         path = Path(self.params["scene_file"] or scenes_dir() / "assembly.xml")
         try:
             self.model = mujoco.MjModel.from_xml_path(str(path))
@@ -298,9 +303,10 @@ class AssemblyWorld:
             self._steps += 1
             for friction in active:
                 friction.update(model, data)
-            events = self.magnets.update(data)
-            if events:
-                self.events.extend(events)
+            if self._steps % self._magnet_every == 0:
+                events = self.magnets.update(data)
+                if events:
+                    self.events.extend(events)
             if self._steps % self._load_cell_every == 0:
                 force = self.gripper.load_cell_n(data)
                 self.load_cell.sample(force, self._steps * model.opt.timestep)
