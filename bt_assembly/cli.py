@@ -16,7 +16,7 @@ from typing import Any
 
 from . import __version__
 from .console import ConsolePrinter
-from .errors import BtAssemblyError, TreeError
+from .errors import BtAssemblyError, TreeError, UsageError
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
 from .runlog import JsonlLog, read_log
@@ -144,6 +144,56 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return EXIT_CODES.get(outcome, 0)
 
 
+def cmd_scene_list(args: argparse.Namespace) -> int:
+    registry = _registry(args)
+    for name in registry.names("scenes"):
+        entry = registry.get("scenes", name)
+        print(f"{name}  ({entry.plugin})  {entry.summary}")
+        for param in entry.params or ():
+            default = "required" if param.required else f"default {json.dumps(param.default)}"
+            print(f"    {param.name}: {param.describe_type()}, {default} -- {param.description}")
+    return 0
+
+
+def _world(args: argparse.Namespace, name: str):
+    entry = _registry(args).get("scenes", name)
+    return entry.factory()
+
+
+def cmd_scene_render(args: argparse.Namespace) -> int:
+    from PIL import Image
+
+    world = _world(args, args.name)
+    try:
+        world.reset(args.seed)
+        camera = {"wrist": "wrist_cam"}.get(args.camera, args.camera)
+        try:
+            frame = world.camera(camera, args.width, args.height)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(frame.rgb).save(out)
+    finally:
+        world.close()
+    print(f"wrote {out} ({args.width}x{args.height}, camera {args.camera}, seed {args.seed})")
+    return 0
+
+
+def cmd_scene_calibrate_grip(args: argparse.Namespace) -> int:
+    from .sim.calibration import calibrate_grip
+
+    table = calibrate_grip(args.seed)
+    print(f"{'command opening (mm)':>21} {'closure past contact (mm)':>26} {'grip force (N)':>15}")
+    for row in table:
+        print(f"{row.command_opening_mm:21.1f} {row.closure_mm:26.1f} "
+              f"{row.force_n:9.2f} ± {row.force_std_n:.2f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps([r.to_dict() for r in table], indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
 def _display_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true",
                         help="draw the tree on every tick, not only when a status changed")
@@ -203,6 +253,24 @@ def make_parser() -> argparse.ArgumentParser:
                    "e.g. '*/push=failure,success' (repeatable)")
     _display_options(p)
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("scene", help="list, render and calibrate the simulated scenes")
+    scene = p.add_subparsers(dest="scene_command", required=True, metavar="ACTION")
+    q = scene.add_parser("list", help="the registered scenes and their parameters")
+    q.set_defaults(func=cmd_scene_list)
+    q = scene.add_parser("render", help="render a camera of a freshly reset scene to PNG")
+    q.add_argument("name", metavar="NAME", help="a scene name (see 'scene list')")
+    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--camera", default="overview", help="overview, wrist, or a camera name")
+    q.add_argument("--width", type=_non_negative, default=640)
+    q.add_argument("--height", type=_non_negative, default=480)
+    q.add_argument("--out", required=True, metavar="FILE.png")
+    q.set_defaults(func=cmd_scene_render)
+    q = scene.add_parser("calibrate-grip",
+                         help="measure grip force against the gripper's position command")
+    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    q.set_defaults(func=cmd_scene_calibrate_grip)
 
     p = sub.add_parser("replay", help="print a run again from its JSONL log")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")

@@ -103,7 +103,7 @@ def test_unknown_plugin_in_option_is_a_clean_error():
     assert result.returncode == 2
     assert result.stderr.strip() == (
         "bt-assembly: error: BT_ASSEMBLY_PLUGINS names unknown plugin 'nosuch'; "
-        "available: builtin, core, observers")
+        "available: builtin, core, observers, scenes")
 
 
 @pytest.mark.parametrize(("root", "code"), [("success", 0), ("failure", 1), ("running", 3)])
