@@ -27,6 +27,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_tree.py
+	$(BIN)/python bench/bench_world.py
 
 docs: $(STAMP)
 	$(BIN)/python -m bt_assembly.tree.reference README.md

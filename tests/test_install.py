@@ -28,6 +28,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,9 @@ REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "examples" / "bt-assembly-example-plugin"
 COUNT_TREE = EXAMPLE / "trees" / "count.yaml"
 BROKEN = REPO / "tests" / "fixtures" / "broken_plugin"
-BUILTIN = ("core", "observers")
+# the built-in plugins, as pyproject.toml declares them (so this list cannot drift)
+BUILTIN = tuple(tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+                ["entry-points"]["bt_assembly.plugins"])
 THIRD_PARTY = ("example", "broken_example", "import_error_example")
 
 pytestmark = pytest.mark.skipif(

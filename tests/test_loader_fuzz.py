@@ -114,6 +114,22 @@ SMALL_TREES = {
               - check_blackboard: {key: ns/flag, op: exists}
               - parallel: {policy: success_on_one, children: [running, success]}
         """,
+    "anchors_and_merges": """\
+        version: 1
+        blackboard: {grip: gentle, limits: &limits {low: 1, high: 5}, copy: *limits}
+        subtrees:
+          base: {sequence: &base {memory: true, children: [success]}}
+          fast: {sequence: {<<: *base, memory: false, name: fast}}
+          guard: &guard {check_blackboard: {key: grip, op: exists}}
+        root:
+          selector:
+            memory: true
+            children:
+              - sequence: {<<: [*base], name: merged}
+              - *guard
+              - subtree: fast
+              - {retry: {<<: {num_failures: 2}, child: *guard}}
+        """,
 }
 TEXT_SEEDS = [(REPO / "trees" / "demo.yaml").read_text(encoding="utf-8"),
               *(textwrap.dedent(text) for text in SMALL_TREES.values())]
@@ -215,7 +231,9 @@ MUTATIONS = ("delete", "replace", "rename", "insert", "wrap", "unwrap", "nest", 
 
 def mutate(doc: Any, data: st.DataObject) -> Any:
     """Apply one random structural mutation to ``doc`` (in place where possible)."""
-    paths = _paths(doc)
+    # reversed: Hypothesis favours (and shrinks towards) the first choice, which would otherwise
+    # be the whole document; the last leaf of the root node is a more useful default
+    paths = _paths(doc)[::-1]
     path = data.draw(st.sampled_from(paths), label="path")
     value = _get(doc, path)
     parent = _get(doc, path[:-1]) if path else None
@@ -522,7 +540,7 @@ def test_diagnostics_print_as_one_line_each(sandbox):
     assert len(str(raised.value).splitlines()) == 2
 
 
-# -- known bugs, with their minimal inputs (strict: an XPASS means it was fixed) ------------------
+# -- once-open bugs, now fixed: merge overrides, expansion and size limits ----------------------
 
 
 def test_merge_keys_may_be_overridden(sandbox):
@@ -543,11 +561,41 @@ def test_subtree_bomb_is_rejected_quickly(sandbox):
     text = _chain(40, "{{sequence: {{memory: true, children: [{{subtree: {next}}}, "
                   "{{subtree: {next}}}]}}}}")
     with time_limit(3):
-        check(text, sandbox)
+        assert check(text, sandbox) is None
 
 
 @pytest.mark.slow
 def test_five_megabytes_of_values_are_rejected_quickly(sandbox):
     text = "version: 1\nroot: success\nblackboard: {l: [" + "1," * (_FIVE_MB // 2) + "]}\n"
     with time_limit(10):
-        check(text, sandbox)
+        assert check(text, sandbox) is None
+
+
+@pytest.mark.slow
+def test_densest_file_within_the_size_limit_loads_in_bounded_time(sandbox):
+    # the value limit is checked after PyYAML has composed the whole file, so the worst case is
+    # a file of MAX_BYTES dense values: about 12 s on a 2-core CI machine
+    head = "version: 1\nroot: success\nblackboard: {l: ["
+    text = head + "a," * ((MAX_BYTES - len(head) - 4) // 2) + "]}\n"
+    assert len(text.encode()) <= MAX_BYTES
+    with time_limit(60):
+        assert check(text, sandbox) is None
+
+
+# -- known bugs, with their minimal inputs (strict: an XPASS means it was fixed) ------------------
+
+
+def test_aliased_mapping_with_merge_override_can_be_reused(sandbox):
+    text = textwrap.dedent("""\
+        version: 1
+        subtrees:
+          base: {sequence: &base {memory: true, children: [success]}}
+          fast: {sequence: &fast {<<: *base, memory: false}}
+        root:
+          selector:
+            memory: true
+            children:
+              - {sequence: *fast}
+        """)
+    spec = load_tree_text(text, REGISTRY, file="fuzz.yaml", directory=sandbox)
+    assert spec.root.children["children"][0].params["memory"] is False

@@ -257,6 +257,11 @@ class _Loader:
                        f"type name, got {shown}")
             return None
         if node_type == "subtree":
+            if isinstance(params, dict):
+                for key in params:
+                    if key not in ("ref", "name"):
+                        self.error(document, (*params_path, key), f"unknown subtree parameter "
+                                   f"'{key}'{did_you_mean(key, ('ref', 'name'))}", key=True)
             ref = params.get("ref") if isinstance(params, dict) else params
             if not isinstance(ref, str):
                 self.error(document, params_path, "subtree expects a name or {ref: NAME}")

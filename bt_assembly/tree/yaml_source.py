@@ -89,6 +89,7 @@ class _Converter:
         self.diagnostics: list[Diagnostic] = []
         self.document = YamlDocument(file=file, data=None)
         self.count = 0
+        self.merged_counts: dict[int, int] = {}
 
     def problem(self, node: yaml.Node, message: str) -> None:
         line, column = _position(node.start_mark)
@@ -129,13 +130,15 @@ class _Converter:
         return value
 
     def mapping(self, node: yaml.MappingNode, path: Path, depth: int) -> dict[str, Any]:
-        explicit = sum(1 for key, _ in node.value if key.tag != "tag:yaml.org,2002:merge")
-        try:
-            self.constructor.flatten_mapping(node)  # resolves YAML merge keys (<<)
-        except yaml.MarkedYAMLError as error:
-            self.problem(node, f"invalid merge key: {error.problem or error.context}")
+        if id(node) not in self.merged_counts:  # an aliased node is flattened only once
+            explicit = sum(1 for key, _ in node.value if key.tag != "tag:yaml.org,2002:merge")
+            try:
+                self.constructor.flatten_mapping(node)  # resolves YAML merge keys (<<)
+            except yaml.MarkedYAMLError as error:
+                self.problem(node, f"invalid merge key: {error.problem or error.context}")
+            self.merged_counts[id(node)] = len(node.value) - explicit
         # flatten_mapping puts the merged pairs first; explicit keys override them (YAML 1.1)
-        merged_count = len(node.value) - explicit
+        merged_count = self.merged_counts[id(node)]
         result: dict[str, Any] = {}
         first_seen: dict[str, tuple[int, int]] = {}
         merged_keys: set[str] = set()
@@ -198,6 +201,13 @@ def parse_yaml(text: str, file: str) -> YamlDocument:
         line, column = _position(error.problem_mark or error.context_mark)
         problem = error.problem or error.context or "invalid YAML"
         raise TreeError([Diagnostic(file, line, column, f"YAML syntax error: {problem}")]) from None
+    except yaml.reader.ReaderError as error:
+        # the reader knows a character offset, not a line: count the lines before it
+        before = text[: error.position]
+        line, column = before.count("\n") + 1, error.position - (before.rfind("\n") + 1) + 1
+        code = error.character if isinstance(error.character, int) else ord(error.character)
+        raise TreeError([Diagnostic(file, line, column, f"YAML error: unacceptable character "
+                                    f"#x{code:04x}: {error.reason}")]) from None
     except yaml.YAMLError as error:
         message = str(error).splitlines()[0] if str(error) else "invalid YAML"
         raise TreeError([Diagnostic(file, 1, 1, f"YAML error: {message}")]) from None

@@ -1,0 +1,80 @@
+"""Benchmarks of the simulated world (run with `make bench`).
+
+- physics steps per second of the assembly scene through the world API (``step``: servo
+  commands, magnets, friction switching, load cell) versus bare ``mujoco.mj_step`` of the same
+  compiled model in the same run, with the arm holding the black block (the world's overhead
+  as a ratio);
+- the real-time factor of the scripted assembly sequence without rendering.
+
+Prints a table and writes ``bench/results/world.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import mujoco
+
+from bt_assembly.sim.scripted import HOLD_HEIGHT_M, Script, run_scripted_assembly
+from bt_assembly.sim.world import AssemblyWorld
+
+
+def holding_world() -> AssemblyWorld:
+    world = AssemblyWorld(randomize=False)
+    world.reset(1)
+    script = Script(world)
+    block = world.block_pose("black")
+    x, y, _ = block.position_m
+    script.move((x, y, 0.12), block.yaw_rad)
+    script.move((x, y, HOLD_HEIGHT_M), block.yaw_rad, 0.05)
+    script.grip(0.0085)
+    return world
+
+
+def steps_per_second(world: AssemblyWorld, seconds: float = 4.0) -> tuple[float, float]:
+    period = 0.05
+    steps_per_period = round(period / world.model.opt.timestep)
+    start = time.perf_counter()
+    for _ in range(round(seconds / period)):
+        world.step(period)
+    api = round(seconds / period) * steps_per_period / (time.perf_counter() - start)
+    model, data = world.model, world.data
+    count = round(seconds / model.opt.timestep)
+    start = time.perf_counter()
+    for _ in range(count):
+        mujoco.mj_step(model, data)
+    bare = count / (time.perf_counter() - start)
+    return api, bare
+
+
+def main() -> int:
+    world = holding_world()
+    api, bare = steps_per_second(world)
+    start = time.perf_counter()
+    result = run_scripted_assembly(1)
+    wall = time.perf_counter() - start
+    results = {
+        "physics_timestep_s": world.model.opt.timestep,
+        "world_steps_per_s": api,
+        "bare_mj_step_per_s": bare,
+        "overhead_ratio": bare / api,
+        "scripted_simulated_s": result.simulated_s,
+        "scripted_wall_s": wall,
+        "scripted_real_time_factor": result.simulated_s / wall,
+    }
+    print(f"{'benchmark':44} {'value':>12}")
+    print(f"{'world.step, holding a block (steps/s)':44} {api:12.0f}")
+    print(f"{'bare mj_step, same model and state (steps/s)':44} {bare:12.0f}")
+    print(f"{'world overhead (ratio)':44} {bare / api:12.2f}")
+    print(f"{'scripted assembly, real-time factor':44} {result.simulated_s / wall:12.1f}")
+    out = Path(__file__).parent / "results" / "world.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
