@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench docs schema clean
+.PHONY: demo test test-slow lint bench docs schema pictures clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -37,3 +37,8 @@ schema: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+
+pictures: $(STAMP)
+	$(BIN)/bt-assembly scene render assembly --seed 3 --camera overview --out docs/overview.png
+	$(BIN)/bt-assembly scene render assembly --seed 3 --camera wrist --out docs/wrist.png
+	$(BIN)/python bench/rig_plot.py

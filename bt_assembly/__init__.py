@@ -8,8 +8,13 @@ The public API for plugin authors and scripts:
 """
 
 import logging
+import os
 
 __version__ = "0.1.0"
+
+# MuJoCo picks its offscreen GL backend when it is first imported; EGL works on CPU-only
+# machines (Mesa). Set here, before anything can import mujoco, unless the user chose one.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 # A library never configures logging; without this, warnings would reach stderr through
 # logging's last-resort handler and interleave with the console output of a run.

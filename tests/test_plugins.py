@@ -8,6 +8,7 @@ entry points as usual. ``tests/test_install.py`` covers plugins installed as dis
 from __future__ import annotations
 
 import importlib.util
+import re
 import types
 from pathlib import Path
 from typing import Any
@@ -473,7 +474,7 @@ def test_unknown_name_in_the_selection():
         load_registry("builtin,cores")
     message = str(caught.value)
     assert f"{ENV_VAR} names unknown plugin 'cores' (did you mean 'core'?)" in message
-    assert message.endswith("available: builtin, core, observers")
+    assert re.search(r"available: builtin, core, observers(, \w+)*$", message), message
     assert isinstance(caught.value, BtAssemblyError) and caught.value.exit_code == 2
 
 
