@@ -38,6 +38,7 @@ Limits, to keep in mind when reading results:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import mujoco
@@ -129,6 +130,56 @@ class ContactSpeed:
                - (points - data.geom_xpos[self.geom1]) @ _skew(self._vel1[:3]).T)
         tangential = rel - np.sum(rel * normals, axis=1, keepdims=True) * normals
         return float(np.sqrt(np.max(np.sum(tangential * tangential, axis=1))))
+
+
+class BodySlipSpeed:
+    """Tangential slip speed between two bodies at a point on a contact face, from body
+    velocities alone: cheaper than :class:`ContactSpeed` (no scan of the contact list), for a
+    caller that already knows the two are in contact (a held block between the pads).
+
+    The point is the center of ``face_geom``; the face normal is that geom's local axis
+    ``normal_axis``. Always returns a speed (never None): contact is the caller's knowledge.
+
+    Args:
+        model: the compiled model.
+        face_geom: id of the geom whose face is in contact (a pad).
+        other_body: id of the body on the other side (the block).
+        normal_axis: 0, 1 or 2, the face geom's local axis normal to the face.
+    """
+
+    def __init__(self, model: mujoco.MjModel, face_geom: int, other_body: int,
+                 normal_axis: int = 1) -> None:
+        self.face_geom = int(face_geom)
+        self.face_body = int(model.geom_bodyid[face_geom])
+        self.other_body = int(other_body)
+        self.normal_axis = normal_axis
+        self._vel_face = np.zeros(6)
+        self._vel_other = np.zeros(6)
+
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> float:
+        # plain floats: this runs every physics step, and numpy's per-call overhead on
+        # 3-vectors would cost more than the arithmetic
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, self.face_body,
+                                 self._vel_face, 0)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, self.other_body,
+                                 self._vel_other, 0)
+        px, py, pz = data.geom_xpos[self.face_geom].tolist()
+        fx, fy, fz = data.xpos[self.face_body].tolist()
+        ox, oy, oz = data.xpos[self.other_body].tolist()
+        wfx, wfy, wfz, vfx, vfy, vfz = self._vel_face.tolist()
+        wox, woy, woz, vox, voy, voz = self._vel_other.tolist()
+        rfx, rfy, rfz = px - fx, py - fy, pz - fz
+        rox, roy, roz = px - ox, py - oy, pz - oz
+        # (v_other + w_other x r_other) - (v_face + w_face x r_face)
+        relx = vox + woy * roz - woz * roy - (vfx + wfy * rfz - wfz * rfy)
+        rely = voy + woz * rox - wox * roz - (vfy + wfz * rfx - wfx * rfz)
+        relz = voz + wox * roy - woy * rox - (vfz + wfx * rfy - wfy * rfx)
+        matrix = data.geom_xmat[self.face_geom].tolist()
+        nx, ny, nz = matrix[self.normal_axis], matrix[3 + self.normal_axis], \
+            matrix[6 + self.normal_axis]
+        along = relx * nx + rely * ny + relz * nz
+        tx, ty, tz = relx - along * nx, rely - along * ny, relz - along * nz
+        return math.sqrt(tx * tx + ty * ty + tz * tz)
 
 
 class StaticKineticFriction:

@@ -40,7 +40,7 @@ from ..resources import scenes_dir
 from ..tree.params import Param
 from .arm import HOME_Q, ArmController, ArmKinematics, Gripper
 from .camera import CameraRig
-from .friction import StaticKineticFriction, pair_index
+from .friction import BodySlipSpeed, StaticKineticFriction, pair_index
 from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
@@ -48,7 +48,7 @@ from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
 BLOCKS = ("black", "blue", "red", "green")
 PADS = ("left_pad", "right_pad")
 LOAD_CELL_PERIOD_S = 0.004  # 250 Hz, the paper's acquisition rate
-MAGNET_PERIOD_S = 0.002
+MAGNET_PERIOD_S = 0.004
 
 #: Randomization ranges (uniform) used by ``reset`` when ``randomize`` is on; the midpoints
 #: are the values used when it is off.
@@ -134,7 +134,7 @@ class AssemblyWorld:
             raise UsageError(f"scene 'assembly': physics_timestep_s={dt} must divide the load "
                              f"cell's {LOAD_CELL_PERIOD_S * 1000:g} ms period")
         self._load_cell_every = round(ratio)
-        # magnets are checked every 2 ms: a connector approaching at 20 mm/s moves 0.04 mm
+        # magnets are checked every 4 ms: a connector approaching at 20 mm/s moves 0.08 mm
         self._magnet_every = max(1, round(MAGNET_PERIOD_S / dt))
         path = Path(self.params["scene_file"] or scenes_dir() / "assembly.xml")
         try:
@@ -157,7 +157,7 @@ class AssemblyWorld:
         self._body = {b: self.model.body(b).id for b in (*BLOCKS, "heavy")}
         self._qpos_adr = {b: int(self.model.jnt_qposadr[self.model.body_jntadr[self._body[b]]])
                           for b in self._body}
-        self._pad_geoms = {self.model.geom(p).id for p in PADS}
+        self._pad_geom_ids = np.array([self.model.geom(p).id for p in PADS])
         self._block_geoms = {self.model.geom(f"{b}_block").id: b for b in BLOCKS}
         self._pad_pairs = {(p, b): pair_index(self.model, p, f"{b}_block")
                            for p in PADS for b in BLOCKS}
@@ -198,10 +198,15 @@ class AssemblyWorld:
         self.gripper.open()
         self.magnets.reset(self.data)
         self.load_cell.reset(seed)
-        self._friction = {key: StaticKineticFriction(self.model, pair,
-                                                     mu_static=episode.pad_mu_static,
-                                                     mu_kinetic=episode.pad_mu_kinetic)
-                          for key, pair in self._pad_pairs.items()}
+        self._friction = {
+            (pad, block): StaticKineticFriction(
+                self.model, pair, mu_static=episode.pad_mu_static,
+                mu_kinetic=episode.pad_mu_kinetic,
+                # only pairs of a block between the pads are updated (see _run_steps), so the
+                # slip speed can come from body velocities, without scanning the contacts
+                speed_fn=BodySlipSpeed(self.model, self.model.geom(pad).id,
+                                       self._body[block]))
+            for (pad, block), pair in self._pad_pairs.items()}
         self.episode = episode
         self._steps = 0
         self.events = []
@@ -273,12 +278,10 @@ class AssemblyWorld:
 
     def blocks_between_pads(self) -> set[str]:
         """The blocks touching a pad now."""
-        held = set()
-        for contact in self.data.contact[: self.data.ncon]:
-            geoms = {int(contact.geom1), int(contact.geom2)}
-            if geoms & self._pad_geoms:
-                held |= {self._block_geoms[g] for g in geoms if g in self._block_geoms}
-        return held
+        geoms = self.data.contact.geom[: self.data.ncon]
+        touching_pad = np.isin(geoms, self._pad_geom_ids).any(axis=1)
+        return {self._block_geoms[int(g)] for g in geoms[touching_pad].ravel()
+                if int(g) in self._block_geoms}
 
     # -- internals -----------------------------------------------------------------------
 
