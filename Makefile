@@ -42,3 +42,4 @@ pictures: $(STAMP)
 	$(BIN)/bt-assembly scene render assembly --seed 3 --camera overview --out docs/overview.png
 	$(BIN)/bt-assembly scene render assembly --seed 3 --camera wrist --out docs/wrist.png
 	$(BIN)/python bench/rig_plot.py
+	$(BIN)/bt-assembly scene record --out docs/scripted_task.gif

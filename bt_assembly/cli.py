@@ -180,6 +180,39 @@ def cmd_scene_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_scene_record(args: argparse.Namespace) -> int:
+    from PIL import Image
+
+    from .sim.scripted import run_scripted_assembly
+    from .sim.world import AssemblyWorld
+
+    if args.every < 1:
+        raise UsageError("--every must be at least 1")
+    frames: list[Image.Image] = []
+    counter = [0]
+    camera = {"wrist": "wrist_cam"}.get(args.camera, args.camera)
+
+    def capture(world: AssemblyWorld) -> None:
+        counter[0] += 1
+        if counter[0] % args.every == 0:
+            frame = world.camera(camera, args.width, args.height)
+            frames.append(Image.fromarray(frame.rgb).quantize(colors=128))
+
+    world = AssemblyWorld(randomize=False)
+    try:
+        result = run_scripted_assembly(args.seed, world=world, on_period=capture)
+    finally:
+        world.close()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    duration_ms = round(50 * args.every / args.speed)
+    frames[0].save(out, save_all=True, append_images=frames[1:], duration=duration_ms, loop=0)
+    print(f"wrote {out}: {len(frames)} frames of the scripted task, {args.speed:g}x real time; "
+          f"gentle push slipped {result.gentle_slip_m * 1000:.0f} mm, firm push moved the "
+          f"heavy object {result.firm_heavy_m * 1000:.0f} mm")
+    return 0
+
+
 def cmd_scene_calibrate_grip(args: argparse.Namespace) -> int:
     from .sim.calibration import calibrate_grip
 
@@ -266,6 +299,16 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--height", type=_non_negative, default=480)
     q.add_argument("--out", required=True, metavar="FILE.png")
     q.set_defaults(func=cmd_scene_render)
+    q = scene.add_parser("record", help="record the scripted assembly task to an animated GIF")
+    q.add_argument("--seed", type=_non_negative, default=1, metavar="N")
+    q.add_argument("--camera", default="overview", help="overview, wrist, or a camera name")
+    q.add_argument("--every", type=_non_negative, default=4, metavar="K",
+                   help="one frame every K control periods (default 4: 5 frames/s simulated)")
+    q.add_argument("--speed", type=float, default=4.0, help="playback speed-up (default 4)")
+    q.add_argument("--width", type=_non_negative, default=320)
+    q.add_argument("--height", type=_non_negative, default=240)
+    q.add_argument("--out", required=True, metavar="FILE.gif")
+    q.set_defaults(func=cmd_scene_record)
     q = scene.add_parser("calibrate-grip",
                          help="measure grip force against the gripper's position command")
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")

@@ -111,3 +111,13 @@ def test_scene_cli_render_and_calibrate(tmp_path):
     assert result.returncode == 0, result.stderr
     forces = [float(line.split()[2]) for line in result.stdout.splitlines()[1:]]
     assert forces == sorted(forces) and forces[0] < 0.1 < 10 < forces[-1]
+
+
+@pytest.mark.slow
+def test_scene_record_writes_an_animated_gif(tmp_path):
+    out = tmp_path / "task.gif"
+    result = cli("scene", "record", "--every", "40", "--width", "96", "--height", "72",
+                 "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert out.read_bytes()[:6] == b"GIF89a"
+    assert "gentle push slipped" in result.stdout

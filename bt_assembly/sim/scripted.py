@@ -20,6 +20,7 @@ Ground truth is used for the block poses (the vision stage is a separate plugin)
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -70,15 +71,28 @@ def _wrap(angle: float) -> float:
 
 
 class Script:
-    """Blocking helpers over a world: each returns when the motion has finished and settled."""
+    """Blocking helpers over a world: each returns when the motion has finished and settled.
 
-    def __init__(self, world: AssemblyWorld, period_s: float = 0.05):
+    Args:
+        world: the world to drive.
+        period_s: the control period.
+        on_period: called after every control period (a recorder, a logger).
+    """
+
+    def __init__(self, world: AssemblyWorld, period_s: float = 0.05,
+                 on_period: Callable[[AssemblyWorld], None] | None = None):
         self.world = world
         self.period_s = period_s
+        self.on_period = on_period
+
+    def step(self) -> None:
+        self.world.step(self.period_s)
+        if self.on_period is not None:
+            self.on_period(self.world)
 
     def settle(self, seconds: float) -> None:
         for _ in range(round(seconds / self.period_s)):
-            self.world.step(self.period_s)
+            self.step()
 
     def move(self, position_m, yaw_rad: float, speed_m_s: float = 0.1,
              timeout_s: float = 20.0) -> None:
@@ -87,7 +101,7 @@ class Script:
                                       speed_m_s=speed_m_s))
         waited = 0.0
         while world.arm.busy:
-            world.step(self.period_s)
+            self.step()
             waited += self.period_s
             if waited > timeout_s:
                 raise ScriptError(f"move to {tuple(position_m)} did not finish in {timeout_s} s")
@@ -116,7 +130,9 @@ class Script:
 
 def run_scripted_assembly(seed: int = 1, *, gentle_closure_m: float = 0.0085,
                           firm_closure_m: float = 0.018, randomize: bool = False,
-                          world: AssemblyWorld | None = None) -> ScriptedResult:
+                          world: AssemblyWorld | None = None,
+                          on_period: Callable[[AssemblyWorld], None] | None = None
+                          ) -> ScriptedResult:
     """Run the whole sequence on a fresh episode and return the measurements.
 
     Args:
@@ -125,13 +141,14 @@ def run_scripted_assembly(seed: int = 1, *, gentle_closure_m: float = 0.0085,
         firm_closure_m: the firm grip's closure past contact, per jaw.
         randomize: randomize friction and mass (off: the documented midpoints).
         world: reuse a world instead of building one.
+        on_period: called after every control period (``bt-assembly scene record`` uses it).
 
     Raises:
         ScriptError: when a step fails (a move, the latch).
     """
     world = world or AssemblyWorld(randomize=randomize)
     world.reset(seed)
-    script = Script(world)
+    script = Script(world, on_period=on_period)
     black = world.block_pose("black")
     x, y, _ = black.position_m
     yaw = black.yaw_rad
