@@ -10,6 +10,7 @@ plain ``yaml.safe_load`` hides, such as duplicate keys, are reported here.
 from __future__ import annotations
 
 import datetime
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +38,8 @@ _SAFE_SCALAR_TAGS = {
     "tag:yaml.org,2002:timestamp",
 }
 _COLLECTION_TAGS = {"tag:yaml.org,2002:seq", "tag:yaml.org,2002:map"}
+#: The line breaks YAML (and PyYAML's marks) count.
+_LINE_BREAK = re.compile("\r\n|[\r\n\x85\u2028\u2029]")
 
 
 @dataclass
@@ -203,8 +206,9 @@ def parse_yaml(text: str, file: str) -> YamlDocument:
         raise TreeError([Diagnostic(file, line, column, f"YAML syntax error: {problem}")]) from None
     except yaml.reader.ReaderError as error:
         # the reader knows a character offset, not a line: count the lines before it
-        before = text[: error.position]
-        line, column = before.count("\n") + 1, error.position - (before.rfind("\n") + 1) + 1
+        breaks = list(_LINE_BREAK.finditer(text, 0, error.position))
+        line = len(breaks) + 1
+        column = error.position - (breaks[-1].end() if breaks else 0) + 1
         code = error.character if isinstance(error.character, int) else ord(error.character)
         raise TreeError([Diagnostic(file, line, column, f"YAML error: unacceptable character "
                                     f"#x{code:04x}: {error.reason}")]) from None
