@@ -1,0 +1,1 @@
+"""Slip detection: labels, windows and features, metrics, aggregators, datasets, detectors."""
