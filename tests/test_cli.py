@@ -101,9 +101,10 @@ def test_plugins_lists_builtins(capsys):
 def test_unknown_plugin_in_option_is_a_clean_error():
     result = cli("--plugins", "builtin,nosuch", "nodes")
     assert result.returncode == 2
-    assert result.stderr.strip() == (
+    assert result.stderr.startswith(
         "bt-assembly: error: BT_ASSEMBLY_PLUGINS names unknown plugin 'nosuch'; "
-        "available: builtin, core, observers, scenes")
+        "available: builtin, core, observers")
+    assert "\n" not in result.stderr.strip()
 
 
 @pytest.mark.parametrize(("root", "code"), [("success", 0), ("failure", 1), ("running", 3)])

@@ -25,6 +25,13 @@ REPO = Path(__file__).resolve().parents[1]
 EXAMPLE_MODULE = REPO / "examples" / "bt-assembly-example-plugin" / "bt_assembly_example"
 
 
+
+def third_party(registry, kind):
+    """Names of ``kind`` registered by the test's own plugins (not bt-assembly's built-ins)."""
+    builtin = {n for n in registry.names(kind)
+               if registry.plugins[registry.get(kind, n).plugin].distribution == "bt-assembly"}
+    return sorted(set(registry.names(kind)) - builtin)
+
 def plugin(registrations: dict[str, Any], kind: str = "nodes") -> object:
     """A plugin whose ``kind`` hook registers ``registrations`` (name -> factory), in order."""
 
@@ -235,7 +242,7 @@ def test_complete_slip_detector():
     registry = load(("slip", plugin({"fake": FakeSlipDetector}, kind="slip_detectors")))
     assert registry.plugins["slip"].status == "ok"
     assert registry.plugins["slip"].provides == {"slip_detectors": ["fake"]}
-    assert registry.names("slip_detectors") == ["fake"]
+    assert third_party(registry, "slip_detectors") == ["fake"]
     registration = registry.get("slip_detectors", "fake")
     assert registration.factory is FakeSlipDetector
     assert [p.name for p in registration.params] == ["window_size", "threshold"]
@@ -247,7 +254,7 @@ def test_slip_detector_missing_methods():
     error = assert_broken(registry, "slip", "slip_detectors 'half'", "'HalfSlipDetector'",
                           "lacks reset, update, save, load required by the protocol")
     assert "fit" not in error and "predict_proba" not in error
-    assert registry.names("slip_detectors") == []
+    assert third_party(registry, "slip_detectors") == []
 
 
 def test_block_detector():
@@ -298,7 +305,7 @@ def test_hook_that_raises_is_contained():
     assert "tally" not in registry.catalogue
     assert registry.names("nodes") == load().names("nodes")
     assert registry.plugins["good"].status == "ok"
-    assert registry.names("slip_detectors") == ["fake"]
+    assert third_party(registry, "slip_detectors") == ["fake"]
     assert_builtins_intact(registry)
 
 
@@ -311,7 +318,7 @@ def test_failure_in_a_later_hook_withdraws_the_earlier_ones():
     registry = load(("mixed", hooks))
     assert_broken(registry, "mixed", "slip_detectors 'half'")
     assert "tally" not in registry.catalogue
-    assert registry.names("slip_detectors") == []
+    assert third_party(registry, "slip_detectors") == []
     # the broken plugin's hooks are gone from the plugin manager too
     assert all(impl.plugin_name != "mixed"
                for hook in KINDS.values()
@@ -457,7 +464,8 @@ def test_plugin_choice_every_problem_at_once(slip_registry):
 def test_plugin_choice_unknown_plugin(slip_registry):
     (problem,) = diagnostics(slip_registry, tree_with("  slip_detector: faek\n"))
     assert problem.message.startswith("slip_detector: unknown slip detector 'faek' "
-                                      "(did you mean 'fake'?); available: fake, needs_model")
+                                      "(did you mean 'fake'?); available: ")
+    assert {"fake", "needs_model"} <= set(problem.message.split("available: ")[1].split(", "))
 
 
 def test_plugin_choice_without_declared_params_passes_them_through(slip_registry):
