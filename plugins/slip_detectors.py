@@ -1,9 +1,14 @@
-"""Built-in slip detectors: ``heuristic``, the paper's gradient threshold (Table I)."""
+"""Built-in slip detectors: ``heuristic`` (the paper's gradient threshold, Table I) and the
+neural ``lstm`` (the paper's), ``rnn`` and ``cnn``."""
 
 from bt_assembly import hookimpl
 from bt_assembly.slip.heuristic import GradientHeuristic
+from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
 
 
 @hookimpl
 def bt_assembly_register_slip_detectors(register):
     register("heuristic", GradientHeuristic)
+    register("lstm", LstmDetector)
+    register("rnn", RnnDetector)
+    register("cnn", CnnDetector)
