@@ -227,6 +227,47 @@ def cmd_scene_calibrate_grip(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_slip_generate(args: argparse.Namespace) -> int:
+    from .slip.datasets import ProgressBar, generate_rig_dataset
+
+    summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
+                                   forces=args.forces, frictions=args.frictions,
+                                   progress=None if args.quiet else ProgressBar())
+    print(f"{args.out}: {summary.generated_cases} cases generated in {summary.wall_s:.1f} s "
+          f"({summary.cases_per_s:.1f} cases/s, {summary.workers} workers)")
+    return 0
+
+
+def cmd_slip_train(args: argparse.Namespace) -> int:
+    from .slip.datasets import load_rig_dataset
+    from .slip.training import evaluate, split_by_case, split_by_condition, windowed
+
+    registry = _registry(args)
+    factory = registry.get("slip_detectors", args.detector).factory
+    dataset = load_rig_dataset(args.data)
+    if args.split == "case":
+        train_cases, test_cases = split_by_case(len(dataset), args.seed)
+    else:
+        train_cases, test_cases = split_by_condition(dataset)
+    train = windowed(dataset, train_cases, args.tagging)
+    test = windowed(dataset, test_cases, args.tagging)
+    options: dict[str, Any] = {}
+    if args.detector != "heuristic":
+        options = {"feature": args.input, "epochs": args.epochs, "seed": args.seed}
+    detector = factory(**options)
+    detector.fit(train.windows, train.tags)
+    detector.save(args.out)
+    result = evaluate(detector, test)
+    print(f"{args.detector} ({args.input}, {args.tagging}, split by {args.split}): trained on "
+          f"{len(train.tags)} windows of {len(train_cases)} cases; on {result['windows']} "
+          f"held-out windows: sensitivity {100 * result['sensitivity']:.1f} % "
+          f"(95 % CI {100 * result['sensitivity_ci95'][0]:.1f}-"
+          f"{100 * result['sensitivity_ci95'][1]:.1f}), specificity "
+          f"{100 * result['specificity']:.1f} % (95 % CI {100 * result['specificity_ci95'][0]:.1f}"
+          f"-{100 * result['specificity_ci95'][1]:.1f}); wrote {args.out}")
+    return 0
+
+
 def _display_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true",
                         help="draw the tree on every tick, not only when a status changed")
@@ -314,6 +355,32 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
     q.add_argument("--json", metavar="FILE", help="also write the table as JSON")
     q.set_defaults(func=cmd_scene_calibrate_grip)
+
+    p = sub.add_parser("slip", help="slip datasets and detector training")
+    slip = p.add_subparsers(dest="slip_command", required=True, metavar="ACTION")
+    q = slip.add_parser("generate", help="generate a slip dataset")
+    q.add_argument("kind", choices=["rig"], help="rig: the paper's 3000-case simulated grid")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--workers", type=_non_negative, default=0, metavar="K",
+                   help="processes (default: every core)")
+    q.add_argument("--forces", type=_non_negative, default=150, help="force steps (150)")
+    q.add_argument("--frictions", type=_non_negative, default=20, help="friction steps (20)")
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_slip_generate)
+    q = slip.add_parser("train", help="train a slip detector on a dataset and evaluate it")
+    q.add_argument("--detector", required=True, metavar="NAME", help="a slip-detector plugin")
+    q.add_argument("--input", default="force",
+                   choices=["force", "normalized_force", "gradient", "normalized_gradient"])
+    q.add_argument("--tagging", default="rel_motion_10",
+                   choices=["rel_motion_10", "rel_motion_5", "incipient_2"])
+    q.add_argument("--split", default="condition", choices=["case", "condition"],
+                   help="70/30 by case, or held-out friction and force bands (default)")
+    q.add_argument("--data", required=True, metavar="DIR")
+    q.add_argument("--epochs", type=_non_negative, default=20)
+    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--out", required=True, metavar="FILE")
+    q.set_defaults(func=cmd_slip_train)
 
     p = sub.add_parser("replay", help="print a run again from its JSONL log")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
