@@ -1,7 +1,9 @@
-"""Built-in slip detectors: ``heuristic`` (the paper's gradient threshold, Table I) and the
-neural ``lstm`` (the paper's), ``rnn`` and ``cnn``."""
+"""Built-in slip detectors: ``heuristic`` (the paper's gradient threshold, Table I), the
+classical ``svm`` (linear) and ``random_forest``, and the neural ``lstm`` (the paper's), ``rnn``
+and ``cnn``."""
 
 from bt_assembly import hookimpl
+from bt_assembly.slip.classical import RandomForestDetector, SvmDetector
 from bt_assembly.slip.heuristic import GradientHeuristic
 from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
 
@@ -12,3 +14,5 @@ def bt_assembly_register_slip_detectors(register):
     register("lstm", LstmDetector)
     register("rnn", RnnDetector)
     register("cnn", CnnDetector)
+    register("svm", SvmDetector)
+    register("random_forest", RandomForestDetector)
