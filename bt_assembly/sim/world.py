@@ -230,6 +230,28 @@ class AssemblyWorld:
         self.load_cell_samples = []
         self._run_steps(round(steps))
 
+    def set_pad_friction(self, mu_static: float, mu_kinetic: float) -> None:
+        """Override this episode's pad-block friction, after :meth:`reset` and before a grasp.
+
+        Every pad pair's static/kinetic switch takes the two coefficients (and returns to
+        stuck), and :attr:`episode` records them; the next :meth:`reset` draws them again. For
+        data whose contact parameters must lie outside :data:`RANGES` (the "experimental" slip
+        set, :mod:`bt_assembly.slip.experimental`).
+
+        Raises:
+            UsageError: before the first reset, or unless ``0 < mu_kinetic <= mu_static``.
+        """
+        if self.episode is None:
+            raise UsageError("set_pad_friction: reset the world first")
+        if not 0 < mu_kinetic <= mu_static:
+            raise UsageError(f"set_pad_friction: need 0 < mu_kinetic <= mu_static, got "
+                             f"mu_static={mu_static}, mu_kinetic={mu_kinetic}")
+        for friction in self._friction.values():
+            friction.mu_static, friction.mu_kinetic = float(mu_static), float(mu_kinetic)
+            friction.reset(self.model)
+        self.episode.pad_mu_static = float(mu_static)
+        self.episode.pad_mu_kinetic = float(mu_kinetic)
+
     def close(self) -> None:
         self.cameras.close()
 
