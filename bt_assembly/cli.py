@@ -8,6 +8,7 @@ to stderr and exits non-zero without a traceback. Exit codes: 0 success, 1 the t
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 from collections.abc import Sequence
@@ -251,10 +252,12 @@ def cmd_slip_train(args: argparse.Namespace) -> int:
         train_cases, test_cases = split_by_condition(dataset)
     train = windowed(dataset, train_cases, args.tagging)
     test = windowed(dataset, test_cases, args.tagging)
-    options: dict[str, Any] = {}
-    if args.detector != "heuristic":
-        options = {"feature": args.input, "epochs": args.epochs, "seed": args.seed}
-    detector = factory(**options)
+    # pass each detector only the training options its constructor takes
+    wanted = {"feature": args.input, "epochs": args.epochs, "seed": args.seed}
+    accepted = inspect.signature(factory).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in accepted.values()):
+        wanted = {k: v for k, v in wanted.items() if k in accepted}
+    detector = factory(**wanted)
     detector.fit(train.windows, train.tags)
     detector.save(args.out)
     result = evaluate(detector, test)

@@ -64,5 +64,9 @@ def test_cli_generate_and_train(tmp_path):
                  "case", "--out", str(out))
     assert result.returncode == 0, result.stderr
     assert "sensitivity" in result.stdout and out.exists()
+    for detector in ("svm", "cnn"):  # options are passed only where the detector takes them
+        result = cli("slip", "train", "--detector", detector, "--data", str(data), "--epochs",
+                     "1", "--split", "case", "--out", str(tmp_path / detector))
+        assert result.returncode == 0, result.stderr
     result = cli("slip", "train", "--detector", "lstn", "--data", str(data), "--out", str(out))
     assert result.returncode == 2 and "did you mean 'lstm'" in result.stderr
