@@ -5,9 +5,9 @@ Three sources of input: valid trees mutated as data and dumped back to YAML, val
 mutated character by character, and hand-made pathological files (deep nesting, alias bombs,
 very large or empty files). Every run is derandomized, so CI sees the same inputs each time.
 
-Inputs that once escaped the loader as other exceptions are kept at the end as regressions;
-the bugs still open are strict ``xfail`` tests with their minimal inputs (an XPASS means fixed:
-drop the marker).
+The bugs these tests found are kept at the end as regressions, each with its minimal input. A
+bug found and not yet fixed belongs there as a strict ``xfail`` (an XPASS then means fixed:
+drop the marker); the generators must not steer around it.
 """
 
 from __future__ import annotations
@@ -201,15 +201,34 @@ JSON_VALUES = st.recursive(
 KEYS = st.one_of(NAMES, st.integers(-5, 5), st.booleans(), st.none())
 
 
-def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
-    found = [prefix]
-    if isinstance(value, dict):
-        for key, item in value.items():
-            found.extend(_paths(item, (*prefix, key)))
-    elif isinstance(value, list):
-        for index, item in enumerate(value):
-            found.extend(_paths(item, (*prefix, index)))
+def _paths(value: Any) -> list[tuple]:
+    """Every path in ``value``, parents first (iterative: documents may be deeply nested)."""
+    found, stack = [], [((), value)]
+    while stack:
+        prefix, item = stack.pop()
+        found.append(prefix)
+        if isinstance(item, dict):
+            stack.extend(((*prefix, key), child) for key, child in reversed(item.items()))
+        elif isinstance(item, list):
+            stack.extend(((*prefix, index), child) for index, child in reversed(
+                list(enumerate(item))))
     return found
+
+
+def _containers(value: Any) -> list[Any]:
+    """``value`` and every list and dict inside it."""
+    found, stack = [], [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, dict | list):
+            found.append(item)
+            stack.extend(item.values() if isinstance(item, dict) else item)
+    return found
+
+
+#: Deepest document the mutations build: past the loader's MAX_DEPTH (200), but shallow
+#: enough for yaml.safe_dump's recursive representer.
+MAX_NESTING = 240
 
 
 def _get(doc: Any, path: tuple) -> Any:
@@ -262,7 +281,10 @@ def mutate(doc: Any, data: st.DataObject) -> Any:
         inner = value[0] if isinstance(value, list) else next(iter(value.values()))
         return _set(doc, path, copy.deepcopy(inner))
     if kind == "nest":
-        depth = data.draw(st.integers(1, 260), label="depth")
+        room = MAX_NESTING - max(len(p) for p in paths)
+        if room < 1:
+            return doc
+        depth = data.draw(st.integers(1, room), label="depth")
         for _ in range(depth):
             value = [value] if data.draw(st.booleans()) else {"a": value}
         return _set(doc, path, value)
@@ -271,8 +293,12 @@ def mutate(doc: Any, data: st.DataObject) -> Any:
     if kind == "share":
         # the same object twice: yaml.safe_dump writes an anchor and an alias
         source = data.draw(st.sampled_from(paths), label="shared")
-        if path[:len(source)] != source and source[:len(path)] != path:
-            return _set(doc, path, _get(doc, source))
+        shared = _get(doc, source)
+        height = max(len(p) for p in paths if p[:len(source)] == source) - len(source)
+        # no cycles: the place it goes to must not lie inside it (under any of its aliases)
+        inside = {id(v) for v in _containers(shared)}
+        if path and id(parent) not in inside and len(path) + height <= MAX_NESTING:
+            return _set(doc, path, shared)
         return doc
     return _set(doc, path, data.draw(JSON_VALUES, label="replacement"))
 
@@ -452,6 +478,10 @@ PATHOLOGICAL: dict[str, tuple[str, str | None]] = {
     "string_5mb": ("version: 1\nroot: {log: {message: '" + "y" * _FIVE_MB + "'}}\n", None),
     "wide_blackboard_5mb": ("version: 1\nroot: success\nblackboard:\n" + "".join(
         f"  k{i}: {'z' * 5000}\n" for i in range(1024)), None),
+    "comment_near_max_bytes": ("version: 1\nroot: success\n#" + "x" * (MAX_BYTES - 100) + "\n",
+                               None),
+    "string_near_max_bytes": ("version: 1\nroot: {log: {message: '" + "y" * (MAX_BYTES - 100)
+                              + "'}}\n", None),
     "over_max_bytes": ("version: 1\nroot: success\n#" + "x" * MAX_BYTES + "\n",
                        f"file is larger than {MAX_BYTES} bytes"),
 }
@@ -483,7 +513,7 @@ def test_ten_thousand_mutated_inputs(data, sandbox):
         check(mutated_data_text(data), sandbox)
 
 
-# -- regressions: inputs that once escaped as other exceptions -----------------------------------
+# -- regressions: inputs that escaped the loader as other exceptions -------------------------------
 
 
 def _chain(links: int, link: str) -> str:
@@ -540,7 +570,7 @@ def test_diagnostics_print_as_one_line_each(sandbox):
     assert len(str(raised.value).splitlines()) == 2
 
 
-# -- once-open bugs, now fixed: merge overrides, expansion and size limits ----------------------
+# -- regressions: merge overrides, expansion and size limits ---------------------------------------
 
 
 def test_merge_keys_may_be_overridden(sandbox):
@@ -582,7 +612,7 @@ def test_densest_file_within_the_size_limit_loads_in_bounded_time(sandbox):
         assert check(text, sandbox) is None
 
 
-# -- known bugs, with their minimal inputs (strict: an XPASS means it was fixed) ------------------
+# -- regressions: aliases of merged mappings -------------------------------------------------------
 
 
 def test_aliased_mapping_with_merge_override_can_be_reused(sandbox):
