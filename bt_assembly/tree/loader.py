@@ -36,8 +36,8 @@ from ..plugins import ROLES, Registry
 from .catalogue import NodeKind, NodeType
 from .params import KEY_PATTERN, Param, parse_reference, template_keys, type_name
 from .spec import Location, NodeSpec, PluginChoice, TreeSpec
+from .yaml_source import MAX_BYTES, YamlDocument, parse_yaml
 from .yaml_source import Path as YamlPath
-from .yaml_source import YamlDocument, parse_yaml
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = (
@@ -176,11 +176,8 @@ class _Loader:
             self.error(document, path, f"include cycle: {chain}")
             return None
         if target not in self.scopes:
-            try:
-                text = target.read_text(encoding="utf-8")
-            except (OSError, UnicodeDecodeError) as error:
-                reason = error.strerror if isinstance(error, OSError) else "not UTF-8 text"
-                self.error(document, path, f"cannot include '{params['file']}': {reason}")
+            text = self.read_include(document, path, params["file"], target)
+            if text is None:
                 return None
             included = self.load_file(text, _display(target), target.parent, main=False)
             if included is None:
@@ -199,9 +196,38 @@ class _Loader:
                 node = self.expand_subtree(included, str(subtree), document, path)
         finally:
             self.include_stack.pop()
-        if node is not None and isinstance(params.get("name"), str):
-            node.name = params["name"]
+        if node is not None and "name" in params:
+            self.rename(node, params["name"], document, (*path, "name"))
         return node
+
+    def rename(self, node: NodeSpec, name: Any, document: YamlDocument, path: YamlPath) -> None:
+        if isinstance(name, str) and name:
+            node.name = name
+        else:
+            self.error(document, path, f"'name' expects a non-empty str, got {type_name(name)}")
+
+    def read_include(self, document: YamlDocument, path: YamlPath, shown: str,
+                     target: Path) -> str | None:
+        """The text of an included file: a regular file, UTF-8, at most MAX_BYTES."""
+        try:
+            if not target.is_file():
+                missing = not target.exists()
+                reason = "No such file or directory" if missing else "not a regular file"
+                self.error(document, path, f"cannot include '{shown}': {reason}")
+                return None
+            with target.open("rb") as handle:
+                raw = handle.read(MAX_BYTES + 1)
+        except OSError as error:
+            self.error(document, path, f"cannot include '{shown}': {error.strerror or error}")
+            return None
+        if len(raw) > MAX_BYTES:
+            self.error(document, path, f"cannot include '{shown}': larger than {MAX_BYTES} bytes")
+            return None
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError:
+            self.error(document, path, f"cannot include '{shown}': not UTF-8 text")
+            return None
 
     # -- nodes ---------------------------------------------------------------------------
 
@@ -267,9 +293,8 @@ class _Loader:
                 self.error(document, params_path, "subtree expects a name or {ref: NAME}")
                 return None
             node = self.expand_subtree(scope, ref, document, params_path)
-            if node is not None and isinstance(params, dict) and isinstance(params.get("name"),
-                                                                           str):
-                node.name = params["name"]
+            if node is not None and isinstance(params, dict) and "name" in params:
+                self.rename(node, params["name"], document, (*params_path, "name"))
             return node
         if node_type == "include":
             return self.include(scope, params, params_path)
@@ -307,6 +332,9 @@ class _Loader:
         for param in spec_type.all_params():
             where = (*params_path, param.name)
             if param.name not in given:
+                if param.is_child and "children" in given and spec_type.kind == \
+                        NodeKind.DECORATOR:
+                    continue  # already reported: 'children' given to a decorator
                 if param.required:
                     if param.is_child and spec_type.kind == NodeKind.DECORATOR:
                         message = f"decorator {label} needs exactly one child in '{param.name}'"
@@ -468,7 +496,7 @@ class _Loader:
         if (isinstance(raw, bool) or not isinstance(raw, int | float) or not 0 < raw < 3600
                 or raw != raw):
             self.error(document, ("tick_period_s",), f"'tick_period_s' expects a positive float "
-                       f"below 3600 s, got {raw!r}")
+                       f"below 3600 s, got {repr(raw)[:40]}")
             return 0.05
         return float(raw)
 
