@@ -17,7 +17,7 @@ from typing import Any
 
 from . import __version__
 from .console import ConsolePrinter
-from .errors import BtAssemblyError, TreeError, UsageError
+from .errors import BtAssemblyError, TreeError
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
 from .runlog import JsonlLog, read_log
@@ -167,11 +167,7 @@ def cmd_scene_render(args: argparse.Namespace) -> int:
     world = _world(args, args.name)
     try:
         world.reset(args.seed)
-        camera = {"wrist": "wrist_cam"}.get(args.camera, args.camera)
-        try:
-            frame = world.camera(camera, args.width, args.height)
-        except ValueError as error:
-            raise UsageError(str(error)) from None
+        frame = world.camera(args.camera, args.width, args.height)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         Image.fromarray(frame.rgb).save(out)
@@ -187,16 +183,13 @@ def cmd_scene_record(args: argparse.Namespace) -> int:
     from .sim.scripted import run_scripted_assembly
     from .sim.world import AssemblyWorld
 
-    if args.every < 1:
-        raise UsageError("--every must be at least 1")
     frames: list[Image.Image] = []
     counter = [0]
-    camera = {"wrist": "wrist_cam"}.get(args.camera, args.camera)
 
     def capture(world: AssemblyWorld) -> None:
         counter[0] += 1
         if counter[0] % args.every == 0:
-            frame = world.camera(camera, args.width, args.height)
+            frame = world.camera(args.camera, args.width, args.height)
             frames.append(Image.fromarray(frame.rgb).quantize(colors=128))
 
     world = AssemblyWorld(randomize=False)
@@ -278,6 +271,13 @@ def _display_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ascii", action="store_true", help="ascii symbols instead of unicode")
 
 
+def _positive(text: str) -> int:
+    value = _non_negative(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    return value
+
+
 def _non_negative(text: str) -> int:
     try:
         value = int(text)
@@ -339,18 +339,18 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("name", metavar="NAME", help="a scene name (see 'scene list')")
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
     q.add_argument("--camera", default="overview", help="overview, wrist, or a camera name")
-    q.add_argument("--width", type=_non_negative, default=640)
-    q.add_argument("--height", type=_non_negative, default=480)
+    q.add_argument("--width", type=_positive, default=640)
+    q.add_argument("--height", type=_positive, default=480)
     q.add_argument("--out", required=True, metavar="FILE.png")
     q.set_defaults(func=cmd_scene_render)
     q = scene.add_parser("record", help="record the scripted assembly task to an animated GIF")
     q.add_argument("--seed", type=_non_negative, default=1, metavar="N")
     q.add_argument("--camera", default="overview", help="overview, wrist, or a camera name")
-    q.add_argument("--every", type=_non_negative, default=4, metavar="K",
+    q.add_argument("--every", type=_positive, default=4, metavar="K",
                    help="one frame every K control periods (default 4: 5 frames/s simulated)")
     q.add_argument("--speed", type=float, default=4.0, help="playback speed-up (default 4)")
-    q.add_argument("--width", type=_non_negative, default=320)
-    q.add_argument("--height", type=_non_negative, default=240)
+    q.add_argument("--width", type=_positive, default=320)
+    q.add_argument("--height", type=_positive, default=240)
     q.add_argument("--out", required=True, metavar="FILE.gif")
     q.set_defaults(func=cmd_scene_record)
     q = scene.add_parser("calibrate-grip",

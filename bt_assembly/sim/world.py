@@ -46,6 +46,7 @@ from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
 
 BLOCKS = ("black", "blue", "red", "green")
+CAMERA_ALIASES = {"wrist": "wrist_cam"}
 PADS = ("left_pad", "right_pad")
 LOAD_CELL_PERIOD_S = 0.004  # 250 Hz, the paper's acquisition rate
 MAGNET_PERIOD_S = 0.004
@@ -271,8 +272,15 @@ class AssemblyWorld:
 
     def camera(self, name: str = "wrist_cam", width: int = 640, height: int = 480
                ) -> CameraFrame:
-        """An RGB-D frame from ``wrist_cam`` or ``overview``."""
-        return self.cameras.capture(self.data, name, width, height)
+        """An RGB-D frame from ``wrist_cam`` (alias ``wrist``) or ``overview``.
+
+        Raises:
+            UsageError: for an unknown camera (the message lists the scene's cameras).
+        """
+        try:
+            return self.cameras.capture(self.data, CAMERA_ALIASES.get(name, name), width, height)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
 
     # -- ground truth --------------------------------------------------------------------
 
