@@ -18,7 +18,6 @@ import json
 import re
 import signal
 import textwrap
-import time
 from pathlib import Path
 from typing import Any
 
@@ -490,10 +489,8 @@ PATHOLOGICAL: dict[str, tuple[str, str | None]] = {
 @pytest.mark.parametrize("name", sorted(PATHOLOGICAL))
 def test_pathological_input_is_handled_quickly(name, sandbox):
     text, expected = PATHOLOGICAL[name]
-    started = time.perf_counter()
-    with time_limit(15):
+    with time_limit(15):  # a hang guard, not a performance assertion
         spec = check(text, sandbox)
-    assert time.perf_counter() - started < 15
     if expected is not None:
         assert spec is None, f"{name} loaded"
         with pytest.raises(TreeError, match=re.escape(expected)):
