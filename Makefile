@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench docs schema pictures clean
+.PHONY: demo test test-slow lint bench docs schema pictures slip-report clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -43,3 +43,8 @@ pictures: $(STAMP)
 	$(BIN)/bt-assembly scene render assembly --seed 3 --camera wrist --out docs/wrist.png
 	$(BIN)/python bench/rig_plot.py
 	$(BIN)/bt-assembly scene record --out docs/scripted_task.gif
+
+slip-report: $(STAMP)
+	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
+	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
+	$(BIN)/bt-assembly slip report --rig data/rig --experimental data/xarm --out reports/slip

@@ -223,10 +223,17 @@ def cmd_scene_calibrate_grip(args: argparse.Namespace) -> int:
 
 def cmd_slip_generate(args: argparse.Namespace) -> int:
     from .slip.datasets import ProgressBar, generate_rig_dataset
+    from .slip.experimental import generate_experimental_dataset
 
-    summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
-                                   forces=args.forces, frictions=args.frictions,
-                                   progress=None if args.quiet else ProgressBar())
+    progress = None if args.quiet else ProgressBar()
+    if args.kind == "rig":
+        summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
+                                       forces=args.forces, frictions=args.frictions,
+                                       progress=progress)
+    else:
+        summary = generate_experimental_dataset(args.out, args.seed, instances=args.instances,
+                                                workers=args.workers or None,
+                                                progress=progress)
     print(f"{args.out}: {summary.generated_cases} cases generated in {summary.wall_s:.1f} s "
           f"({summary.cases_per_s:.1f} cases/s, {summary.workers} workers)")
     return 0
@@ -261,6 +268,15 @@ def cmd_slip_train(args: argparse.Namespace) -> int:
           f"{100 * result['sensitivity_ci95'][1]:.1f}), specificity "
           f"{100 * result['specificity']:.1f} % (95 % CI {100 * result['specificity_ci95'][0]:.1f}"
           f"-{100 * result['specificity_ci95'][1]:.1f}); wrote {args.out}")
+    return 0
+
+
+def cmd_slip_report(args: argparse.Namespace) -> int:
+    from .slip.report import build_report
+
+    build_report(args.rig, args.experimental, args.out, seed=args.seed, epochs=args.epochs,
+                 quick=args.quick, progress=None if args.quiet else print)
+    print(f"wrote {args.out}/report.md, report.json and fig6_lstm.png")
     return 0
 
 
@@ -362,13 +378,17 @@ def make_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("slip", help="slip datasets and detector training")
     slip = p.add_subparsers(dest="slip_command", required=True, metavar="ACTION")
     q = slip.add_parser("generate", help="generate a slip dataset")
-    q.add_argument("kind", choices=["rig"], help="rig: the paper's 3000-case simulated grid")
+    q.add_argument("kind", choices=["rig", "xarm"],
+                   help="rig: the paper's 3000-case simulated grid; xarm: the 'experimental' "
+                   "set (100 slip instances on the xArm scene)")
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
     q.add_argument("--workers", type=_non_negative, default=0, metavar="K",
                    help="processes (default: every core)")
     q.add_argument("--forces", type=_non_negative, default=150, help="force steps (150)")
     q.add_argument("--frictions", type=_non_negative, default=20, help="friction steps (20)")
+    q.add_argument("--instances", type=_positive, default=100,
+                   help="xarm: slip instances, a multiple of the 4 grip levels (100)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_slip_generate)
     q = slip.add_parser("train", help="train a slip detector on a dataset and evaluate it")
@@ -384,6 +404,16 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
     q.add_argument("--out", required=True, metavar="FILE")
     q.set_defaults(func=cmd_slip_train)
+    q = slip.add_parser("report", help="regenerate the paper's Tables I-III from the datasets")
+    q.add_argument("--rig", required=True, metavar="DIR", help="a rig dataset")
+    q.add_argument("--experimental", required=True, metavar="DIR", help="an xarm dataset")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--epochs", type=_positive, default=10)
+    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--quick", action="store_true",
+                   help="1 epoch on subsampled windows: a smoke run in about 10 s")
+    q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
+    q.set_defaults(func=cmd_slip_report)
 
     p = sub.add_parser("replay", help="print a run again from its JSONL log")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
