@@ -46,19 +46,21 @@ from typing import Any
 
 import numpy as np
 
-from ..tree.params import Param
-from .detector import WeightsError, WindowDetector, check_windows, read_weights, write_weights
-from .windows import FEATURE_KINDS, feature_length, features
+from .detector import (
+    TRAINED_DETECTOR_PARAMS,
+    WeightsError,
+    WindowDetector,
+    check_feature,
+    check_windows,
+    read_weights,
+    write_weights,
+)
+from .windows import feature_length, features
 
 #: Folds of the cross-validation that produces the SVM's calibration data.
 CALIBRATION_FOLDS = 3
 #: Windows traversed at once by the forest (bounds the (trees, windows) node-index array).
 _CHUNK = 8192
-
-
-def _check_feature(feature: str) -> None:
-    if feature not in FEATURE_KINDS:
-        raise ValueError(f"unknown feature {feature!r}; known: {', '.join(FEATURE_KINDS)}")
 
 
 def _training_set(windows: np.ndarray, labels: np.ndarray, window_size: int,
@@ -96,17 +98,12 @@ class SvmDetector(WindowDetector):
     """
 
     FORMAT = "bt-assembly-slip-svm/1"
-    PARAMS = (
-        Param("weights", "str", "Weights file (JSON) to load; untrained when null.",
-              default=None, blackboard=False),
-        Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
-              minimum=0.01, maximum=0.99, blackboard=False),
-    )
+    PARAMS = TRAINED_DETECTOR_PARAMS
 
     def __init__(self, feature: str = "force", window_size: int = 20, threshold: float = 0.5,
                  c: float = 1.0, max_iter: int = 5000, seed: int = 0,
                  weights: str | None = None):
-        _check_feature(feature)
+        check_feature(feature)
         if not c > 0:
             raise ValueError(f"c must be > 0, got {c}")
         super().__init__(window_size, threshold)
@@ -191,7 +188,7 @@ class SvmDetector(WindowDetector):
             feature = str(payload["feature"])
             window_size = int(payload["window_size"])
             threshold = float(payload["threshold"])
-            _check_feature(feature)
+            check_feature(feature)
             length = feature_length(feature, window_size)
             arrays = [np.asarray(payload[k], dtype=float) for k in ("mean", "scale", "coef")]
             intercept = float(payload["intercept"])
@@ -234,17 +231,12 @@ class RandomForestDetector(WindowDetector):
     """
 
     FORMAT = "bt-assembly-slip-rf/1"
-    PARAMS = (
-        Param("weights", "str", "Weights file (.npz) to load; untrained when null.",
-              default=None, blackboard=False),
-        Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
-              minimum=0.01, maximum=0.99, blackboard=False),
-    )
+    PARAMS = TRAINED_DETECTOR_PARAMS
 
     def __init__(self, feature: str = "force", window_size: int = 20, threshold: float = 0.5,
                  n_estimators: int = 50, max_depth: int = 12, min_samples_leaf: int = 1,
                  seed: int = 0, weights: str | None = None):
-        _check_feature(feature)
+        check_feature(feature)
         for name, value in (("n_estimators", n_estimators), ("max_depth", max_depth),
                             ("min_samples_leaf", min_samples_leaf)):
             if not isinstance(value, int | np.integer) or value < 1:
@@ -327,7 +319,7 @@ class RandomForestDetector(WindowDetector):
             feature = str(header["feature"])
             window_size = int(header["window_size"])
             threshold = float(header["threshold"])
-            _check_feature(feature)
+            check_feature(feature)
             feature_length(feature, window_size)
             if header.get("classes", [0, 1]) != [0, 1]:
                 raise ValueError(f"classes {header.get('classes')!r}, expected [0, 1]")

@@ -22,7 +22,22 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
-from .windows import StreamingWindow
+from ..tree.params import Param
+from .windows import FEATURE_KINDS, StreamingWindow
+
+#: The tree-file parameters every trained detector plugin takes.
+TRAINED_DETECTOR_PARAMS = (
+    Param("weights", "str", "Weights file to load; untrained when null.", default=None,
+          blackboard=False),
+    Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
+          minimum=0.01, maximum=0.99, blackboard=False),
+)
+
+
+def check_feature(feature: str) -> None:
+    """Raise a clear ValueError unless ``feature`` is one of the paper's four inputs."""
+    if feature not in FEATURE_KINDS:
+        raise ValueError(f"unknown feature {feature!r}; known: {', '.join(FEATURE_KINDS)}")
 
 
 class WeightsError(UsageError):

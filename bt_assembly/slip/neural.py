@@ -28,8 +28,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..tree.params import Param
-from .detector import WeightsError, WindowDetector, check_windows
+from .detector import (
+    TRAINED_DETECTOR_PARAMS,
+    WeightsError,
+    WindowDetector,
+    check_feature,
+    check_windows,
+)
 from .windows import FEATURE_KINDS, feature_length, features
 
 ARCHITECTURES = ("lstm", "rnn", "cnn")
@@ -88,12 +93,7 @@ class NeuralDetector(WindowDetector):
     """
 
     FORMAT = "bt-assembly-slip-neural/1"
-    PARAMS = (
-        Param("weights", "str", "Weights file to load (the shipped default when null).",
-              default=None, blackboard=False),
-        Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
-              minimum=0.01, maximum=0.99, blackboard=False),
-    )
+    PARAMS = TRAINED_DETECTOR_PARAMS
 
     def __init__(self, architecture: str = "lstm", feature: str = "force",
                  window_size: int = 20, threshold: float = 0.5, epochs: int = 20,
@@ -102,8 +102,7 @@ class NeuralDetector(WindowDetector):
         if architecture not in ARCHITECTURES:
             raise ValueError(f"unknown architecture {architecture!r}; known: "
                              f"{', '.join(ARCHITECTURES)}")
-        if feature not in FEATURE_KINDS:
-            raise ValueError(f"unknown feature {feature!r}; known: {', '.join(FEATURE_KINDS)}")
+        check_feature(feature)
         super().__init__(window_size, threshold)
         self.architecture = architecture
         self.feature = feature
