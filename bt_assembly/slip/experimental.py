@@ -98,6 +98,7 @@ from bt_assembly.slip.datasets import (
     _watch_parent,
     _write_manifest,
 )
+from bt_assembly.slip.datasets import ARRAYS as RIG_ARRAYS
 
 #: The format name and version written into the manifest and every shard.
 FORMAT = "bt-assembly-xarm/1"
@@ -382,6 +383,7 @@ def _record(world: AssemblyWorld, instance: ExperimentalInstance) -> dict[str, A
 
 #: The arrays of every shard (and of :class:`ExperimentalDataset`, concatenated along
 #: ``case``). The 20 Hz names and meanings are the rig dataset's.
+# fields with the rig's meaning reuse its specs, so the two formats cannot drift apart
 ARRAYS: dict[str, ArraySpec] = {
     "case_id": ArraySpec("int64", ("case",), "instance id"),
     "grip_level_mm": ArraySpec("float64", ("case",),
@@ -397,33 +399,27 @@ ARRAYS: dict[str, ArraySpec] = {
     "clamp_creep_m": ArraySpec("float64", ("case",),
                                "largest displacement of the clamped block during the record, "
                                "in m"),
-    "t_20hz_s": ArraySpec("float64", ("case", "n_20hz"),
-                          "nominal instants of the 20 Hz stream, in s (k / 20)"),
-    "force_20hz_n": ArraySpec("float32", ("case", "n_20hz"),
-                              "the load cell's 20 Hz output, in N (what a detector sees)"),
+    "t_20hz_s": RIG_ARRAYS["t_20hz_s"],
+    "force_20hz_n": RIG_ARRAYS["force_20hz_n"],
     "true_normal_20hz_n": ArraySpec("float32", ("case", "n_20hz"),
                                     "true normal force at the raw samples the 20 Hz outputs "
                                     "come from, in N"),
     "rel_disp_20hz_m": ArraySpec("float32", ("case", "n_20hz"),
                                  "block displacement relative to the pads since t = 0, "
                                  "along the slide, in m"),
-    "rel_speed_20hz_m_s": ArraySpec("float32", ("case", "n_20hz"),
-                                    "tangential block-pad relative speed, in m/s"),
+    "rel_speed_20hz_m_s": RIG_ARRAYS["rel_speed_20hz_m_s"],
     "slip_20hz": ArraySpec("bool", ("case", "n_20hz"),
                            "relative-motion label: speed > 1 mm/s"),
-    "t_250hz_s": ArraySpec("float64", ("n_250hz",),
-                           "raw sample instants, in s (j / 250), the same for every case"),
-    "raw_250hz_n": ArraySpec("float32", ("case", "n_250hz"),
-                             "the load cell's raw 250 Hz readings, in N"),
+    "t_250hz_s": RIG_ARRAYS["t_250hz_s"],
+    "raw_250hz_n": RIG_ARRAYS["raw_250hz_n"],
     "true_normal_250hz_n": ArraySpec("float32", ("case", "n_250hz"),
                                      "true normal force (left pad touch sensor), in N"),
     "rel_disp_250hz_m": ArraySpec("float32", ("case", "n_250hz"),
                                   "rel_disp at 250 Hz, in m"),
     "rel_speed_250hz_m_s": ArraySpec("float32", ("case", "n_250hz"),
                                      "rel_speed at 250 Hz, in m/s"),
-    "format": ArraySpec("str", (), "the format name, FORMAT"),
-    "fingerprint": ArraySpec("str", (), "SHA-256 of the dataset's parameters (the manifest's "
-                             "'fingerprint'): ties a shard to its dataset"),
+    "format": RIG_ARRAYS["format"],
+    "fingerprint": RIG_ARRAYS["fingerprint"],
 }
 
 
