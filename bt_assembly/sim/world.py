@@ -274,13 +274,19 @@ class AssemblyWorld:
                ) -> CameraFrame:
         """An RGB-D frame from ``wrist_cam`` (alias ``wrist``) or ``overview``.
 
+        ``frame.meta["true_blocks"]`` holds every block's true :class:`BlockPose` (for the
+        ``oracle`` detector and for evaluation; a real camera has no such entry).
+
         Raises:
             UsageError: for an unknown camera (the message lists the scene's cameras).
         """
         try:
-            return self.cameras.capture(self.data, CAMERA_ALIASES.get(name, name), width, height)
+            frame = self.cameras.capture(self.data, CAMERA_ALIASES.get(name, name), width, height)
         except ValueError as error:
             raise UsageError(str(error)) from None
+        # ground truth travels with the frame for the ``oracle`` detector and for evaluation
+        frame.meta["true_blocks"] = {block: self.block_pose(block) for block in BLOCKS}
+        return frame
 
     # -- ground truth --------------------------------------------------------------------
 
