@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench docs schema pictures slip-report clean
+.PHONY: demo test test-slow lint bench docs schema pictures slip-data slip-weights slip-report clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -44,7 +44,21 @@ pictures: $(STAMP)
 	$(BIN)/python bench/rig_plot.py
 	$(BIN)/bt-assembly scene record --out docs/scripted_task.gif
 
-slip-report: $(STAMP)
+SLIP_WEIGHTS := bt_assembly/slip/weights
+SLIP_DETECTORS := heuristic svm random_forest rnn cnn lstm
+
+slip-data: $(STAMP)
 	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
+
+# the shipped default weights: Model 1 (force input, rel-motion(10)), trained on the rig
+# set's training split (split by condition), evaluated on the held-out split and the xarm set
+slip-weights: slip-data
+	for d in $(SLIP_DETECTORS); do \
+	  suffix=pt; case $$d in heuristic|svm) suffix=json;; random_forest) suffix=npz;; esac; \
+	  $(BIN)/bt-assembly slip train --detector $$d --data data/rig --experimental data/xarm \
+	    --epochs 10 --seed 0 --out $(SLIP_WEIGHTS)/$$d.$$suffix || exit 1; \
+	done
+
+slip-report: slip-data
 	$(BIN)/bt-assembly slip report --rig data/rig --experimental data/xarm --out reports/slip

@@ -8,8 +8,8 @@ to stderr and exits non-zero without a traceback. Exit codes: 0 success, 1 the t
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,7 +17,7 @@ from typing import Any
 
 from . import __version__
 from .console import ConsolePrinter
-from .errors import BtAssemblyError, TreeError
+from .errors import BtAssemblyError, TreeError, UsageError
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
 from .runlog import JsonlLog, read_log
@@ -115,6 +115,8 @@ def _stepper(printer: ConsolePrinter):
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    if args.plot and not args.log:
+        raise UsageError("--plot needs --log (the plot is drawn from the run log)")
     registry = _registry(args)
     spec = load_tree(resolve_tree(args.tree), registry)
     substitutions = [Substitution.parse(s) for s in args.substitute]
@@ -128,7 +130,50 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = runner.run(args.max_ticks, step=_stepper(printer) if args.step else None)
     if args.log:
         print(f"run log: {args.log}")
+        if args.plot:
+            from .runplot import plot_run
+
+            try:
+                print(f"plot: {plot_run(args.log, args.plot)}")
+            except ValueError as error:
+                raise UsageError(str(error)) from None
     return result.exit_code
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .campaign import Campaign, run_campaign
+    from .slip.datasets import ProgressBar
+
+    tree = resolve_tree(args.tree)
+    load_tree(tree, _registry(args))  # a broken tree fails here, once, with its diagnostics
+    campaign = Campaign(str(tree), args.seed, args.episodes, args.push_target_m)
+    out = args.out or f"runs/eval-{Path(tree).stem}-s{args.seed}-n{args.episodes}"
+    progress = None if args.quiet else ProgressBar(unit="episodes")
+    summary = run_campaign(campaign, out, workers=args.workers or (os.cpu_count() or 1),
+                           engine=args.engine, address=args.address,
+                           overwrite=args.overwrite, plugins=args.plugins, progress=progress)
+    low, high = summary["success_ci95"]
+    print(f"{tree}: {summary['successes']}/{summary['episodes']} episodes succeeded "
+          f"({100 * summary['success_rate']:.1f} %, Wilson 95 % CI {100 * low:.1f}-"
+          f"{100 * high:.1f}); slips {summary['slips_detected']}/{summary['true_slips']} "
+          f"detected, {summary['false_declarations']} false declarations, mean grip "
+          f"{summary['mean_grip_n']} N")
+    for reason, count in summary["failures"].items():
+        print(f"  {count} x {reason}")
+    print(f"episodes: {out}/episodes.jsonl, summary: {out}/summary.json")
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .runplot import plot_run
+
+    try:
+        print(f"wrote {plot_run(args.log, args.out)}")
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    return 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -240,34 +285,24 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_slip_train(args: argparse.Namespace) -> int:
-    from .slip.datasets import load_rig_dataset
-    from .slip.training import evaluate, split_by_case, split_by_condition, windowed
+    from .slip.training import train_detector
 
     registry = _registry(args)
     factory = registry.get("slip_detectors", args.detector).factory
-    dataset = load_rig_dataset(args.data)
-    if args.split == "case":
-        train_cases, test_cases = split_by_case(len(dataset), args.seed)
-    else:
-        train_cases, test_cases = split_by_condition(dataset)
-    train = windowed(dataset, train_cases, args.tagging)
-    test = windowed(dataset, test_cases, args.tagging)
-    # pass each detector only the training options its constructor takes
-    wanted = {"feature": args.input, "epochs": args.epochs, "seed": args.seed}
-    accepted = inspect.signature(factory).parameters
-    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in accepted.values()):
-        wanted = {k: v for k, v in wanted.items() if k in accepted}
-    detector = factory(**wanted)
-    detector.fit(train.windows, train.tags)
-    detector.save(args.out)
-    result = evaluate(detector, test)
-    print(f"{args.detector} ({args.input}, {args.tagging}, split by {args.split}): trained on "
-          f"{len(train.tags)} windows of {len(train_cases)} cases; on {result['windows']} "
-          f"held-out windows: sensitivity {100 * result['sensitivity']:.1f} % "
-          f"(95 % CI {100 * result['sensitivity_ci95'][0]:.1f}-"
-          f"{100 * result['sensitivity_ci95'][1]:.1f}), specificity "
-          f"{100 * result['specificity']:.1f} % (95 % CI {100 * result['specificity_ci95'][0]:.1f}"
-          f"-{100 * result['specificity_ci95'][1]:.1f}); wrote {args.out}")
+    meta = train_detector(factory, args.detector, data=args.data, out=args.out,
+                          feature=args.input, tagging=args.tagging, split=args.split,
+                          epochs=args.epochs, seed=args.seed, experimental=args.experimental)
+    for name, result in meta["metrics"].items():
+        print(f"{args.detector} ({args.input}, {args.tagging}, split by {args.split}) on "
+              f"{result['windows']} {name} windows: sensitivity "
+              f"{100 * result['sensitivity']:.1f} % (95 % CI "
+              f"{100 * result['sensitivity_ci95'][0]:.1f}-"
+              f"{100 * result['sensitivity_ci95'][1]:.1f}), specificity "
+              f"{100 * result['specificity']:.1f} % (95 % CI "
+              f"{100 * result['specificity_ci95'][0]:.1f}-"
+              f"{100 * result['specificity_ci95'][1]:.1f})")
+    print(f"trained on {meta['train_windows']} windows in {meta['train_wall_s']:.1f} s; wrote "
+          f"{args.out} and {meta['metadata_file']}")
     return 0
 
 
@@ -341,6 +376,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_non_negative, default=0, metavar="N", help="episode seed")
     p.add_argument("--step", action="store_true", help="wait for Enter between ticks")
     p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="with --log: draw the paper's Fig. 9 (force, TCP y, slip flag, phases)")
     p.add_argument("--substitute", action="append", default=[], metavar="PATTERN=STATUS",
                    help="replace nodes whose path matches the glob by scripted statuses, "
                    "e.g. '*/push=failure,success' (repeatable)")
@@ -402,7 +439,10 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--data", required=True, metavar="DIR")
     q.add_argument("--epochs", type=_non_negative, default=20)
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
-    q.add_argument("--out", required=True, metavar="FILE")
+    q.add_argument("--experimental", metavar="DIR",
+                   help="also evaluate on an xarm dataset (never trained on)")
+    q.add_argument("--out", required=True, metavar="FILE",
+                   help="the weights file; its metadata goes to FILE's stem + .meta.json")
     q.set_defaults(func=cmd_slip_train)
     q = slip.add_parser("report", help="regenerate the paper's Tables I-III from the datasets")
     q.add_argument("--rig", required=True, metavar="DIR", help="a rig dataset")
@@ -414,6 +454,28 @@ def make_parser() -> argparse.ArgumentParser:
                    help="1 epoch on subsampled windows: a smoke run in about 10 s")
     q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
     q.set_defaults(func=cmd_slip_report)
+
+    p = sub.add_parser("eval", help="run a seeded campaign of episodes and judge each one")
+    p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
+    p.add_argument("--episodes", type=_positive, default=10, metavar="N")
+    p.add_argument("--seed", type=_non_negative, default=0, metavar="S",
+                   help="first episode's seed (episodes use S, S+1, ...)")
+    p.add_argument("--workers", type=_non_negative, default=0, metavar="K",
+                   help="local processes (default: every core)")
+    p.add_argument("--engine", choices=["local", "ray"], default="local")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (--engine ray)")
+    p.add_argument("--push-target-m", type=float, default=0.04, metavar="M",
+                   help="heavy-object displacement an episode must reach (0.04)")
+    p.add_argument("--out", metavar="DIR", help="campaign folder (resumable)")
+    p.add_argument("--overwrite", action="store_true", help="start the campaign again")
+    p.add_argument("--json", metavar="FILE", help="also write the summary here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("plot", help="draw the paper's Fig. 9 from a run log")
+    p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("replay", help="print a run again from its JSONL log")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")

@@ -62,6 +62,20 @@ def bt_assembly_register_slip_detectors(register: Register) -> None:
 
 
 @hookspec
+def bt_assembly_register_slip_aggregators(register: Register) -> None:
+    """Register slip-flag aggregators, chosen with ``plugins: {slip_aggregator: NAME}``.
+
+    An aggregator turns the detector's per-tick output into the slip guard's decision (the
+    paper's "more than six of the last ten flags").
+
+    Args:
+        register: ``register(name, factory)``; ``factory(**params)`` returns an object with
+            ``update(value) -> bool`` (fed the tick's flag or probability, see the factory's
+            ``INPUT``: ``"flag"`` or ``"probability"``) and ``reset()``. Optional ``PARAMS``.
+    """
+
+
+@hookspec
 def bt_assembly_register_block_detectors(register: Register) -> None:
     """Register block detectors (vision), chosen with ``plugins: {vision: NAME}``.
 

@@ -38,6 +38,7 @@ DISTRIBUTION = "bt-assembly"
 KINDS: dict[str, str] = {
     "nodes": "bt_assembly_register_nodes",
     "slip_detectors": "bt_assembly_register_slip_detectors",
+    "slip_aggregators": "bt_assembly_register_slip_aggregators",
     "block_detectors": "bt_assembly_register_block_detectors",
     "scenes": "bt_assembly_register_scenes",
     "observers": "bt_assembly_register_observers",
@@ -46,6 +47,7 @@ KINDS: dict[str, str] = {
 #: Roles a tree file's ``plugins:`` section may fill: role -> (kind, whether it takes a list).
 ROLES: dict[str, tuple[str, bool]] = {
     "slip_detector": ("slip_detectors", False),
+    "slip_aggregator": ("slip_aggregators", False),
     "vision": ("block_detectors", False),
     "observers": ("observers", True),
 }

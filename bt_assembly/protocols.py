@@ -160,6 +160,7 @@ class TickObserver(Protocol):
 #: Methods each plugin kind's factory must provide (checked on registration).
 REQUIRED_METHODS: dict[str, tuple[str, ...]] = {
     "slip_detectors": ("fit", "predict_proba", "reset", "update", "save", "load"),
+    "slip_aggregators": ("update", "reset"),
     "block_detectors": ("detect",),
     "observers": ("on_start", "on_tick", "on_end"),
 }

@@ -8,7 +8,10 @@ Format ``bt-assembly-runlog/1``:
 - one ``{"type": "tick", ...}`` per tick: ``tick`` (0-based), ``time_s`` (simulated time at the
   start of the tick), ``status`` (the root's), ``changed`` (path -> status of every node whose
   status changed), ``feedback`` (path -> feedback message, where it changed), ``blackboard``
-  (key -> value of every key that changed), ``events`` (logs, faults, slip declarations...).
+  (key -> value of every key that changed), ``events`` (logs, faults, slip declarations...),
+  and, for scenes that report it, ``world``: the scene's telemetry after the tick's physics
+  (the assembly scene: ``time_s``, ``load_cell_n``, ``tcp_m``, ``gripper_opening_m``,
+  ``heavy_displacement_m``).
 - last line, ``{"type": "end", ...}``: ``outcome`` (SUCCESS, FAILURE or TICK_LIMIT), ``ticks``,
   ``time_s``, ``faults``.
 

@@ -191,6 +191,9 @@ class Runner:
             "blackboard": self._blackboard_changes() if self.record_blackboard else {},
             "events": events,
         }
+        telemetry = getattr(self.context.world, "telemetry", None)
+        if telemetry is not None:
+            record["world"] = json_safe(telemetry())
         clock.tick += 1
         self._notify("on_tick", record)
         return record

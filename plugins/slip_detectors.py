@@ -1,8 +1,11 @@
 """Built-in slip detectors: ``heuristic`` (the paper's gradient threshold, Table I), the
 classical ``svm`` (linear) and ``random_forest``, and the neural ``lstm`` (the paper's), ``rnn``
-and ``cnn``."""
+and ``cnn``; the slip-flag aggregators ``vote`` (the paper's 7 of 10) and ``cusum``; and the
+``slip_guard`` node that runs them in a tree."""
 
 from bt_assembly import hookimpl
+from bt_assembly.behaviours.slip_guard import SlipGuard
+from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
 from bt_assembly.slip.classical import RandomForestDetector, SvmDetector
 from bt_assembly.slip.heuristic import GradientHeuristic
 from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
@@ -16,3 +19,14 @@ def bt_assembly_register_slip_detectors(register):
     register("cnn", CnnDetector)
     register("svm", SvmDetector)
     register("random_forest", RandomForestDetector)
+
+
+@hookimpl
+def bt_assembly_register_slip_aggregators(register):
+    register("vote", VoteAggregator)
+    register("cusum", CusumAggregator)
+
+
+@hookimpl
+def bt_assembly_register_nodes(register):
+    register("slip_guard", SlipGuard)

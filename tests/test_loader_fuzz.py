@@ -88,7 +88,7 @@ SMALL_TREES = {
         blackboard: {grip: gentle, firm: firm}
         subtrees:
           guard: {check_blackboard: {key: grip, op: "==", value: firm}}
-          regrip: {set_blackboard: {key: grip, value: "{firm}"}}
+          firm_up: {set_blackboard: {key: grip, value: "{firm}"}}
         root:
           selector:
             memory: false
@@ -96,7 +96,7 @@ SMALL_TREES = {
               - subtree: guard
               - sequence:
                   memory: true
-                  children: [{subtree: regrip}, {subtree: {ref: guard, name: again}}]
+                  children: [{subtree: firm_up}, {subtree: {ref: guard, name: again}}]
               - include: {file: lib.yaml, subtree: recover, name: lib_recover}
               - include: lib.yaml
               - log: {message: "grip {grip}, {lib_count} recoveries", level: error}
@@ -181,7 +181,7 @@ VOCABULARY = sorted({
     *CATALOGUE.names(), *TOP_LEVEL_KEYS, "subtree", "include", "ref", "file", "name",
     *(p.name for t in CATALOGUE for p in t.all_params()),
     "slip_detector", "vision", "observers", "jsonl", "params", "path", "none",
-    "guarded_push", "recover", "guard", "regrip", "lib.yaml", "fuzz.yaml", "../lib.yaml",
+    "guarded_push", "recover", "guard", "firm_up", "lib.yaml", "fuzz.yaml", "../lib.yaml",
     "{grip}", "{back_off_m}", "{count}", "{nope}", "{}", "{a b}", "grip {grip} {x", "ns/flag",
     "success_on_selected", "on_completion", "==", "truthy", "running*3,success", "", " ",
 })

@@ -258,16 +258,16 @@ def test_slip_detector_missing_methods():
 
 
 def test_block_detector():
-    ok = load(("vision", plugin({"fake_yolo": FakeBlockDetector}, kind="block_detectors")))
-    assert ok.plugins["vision"].status == "ok"
-    assert ok.names("block_detectors") == ["fake_yolo"]
-    broken = load(("vision", plugin({"blind": HalfSlipDetector}, kind="block_detectors")))
-    assert_broken(broken, "vision", "block_detectors 'blind'", "lacks detect")
+    ok = load(("fake_vision", plugin({"fake_yolo": FakeBlockDetector}, kind="block_detectors")))
+    assert ok.plugins["fake_vision"].status == "ok"
+    assert third_party(ok, "block_detectors") == ["fake_yolo"]
+    broken = load(("fake_vision", plugin({"blind": HalfSlipDetector}, kind="block_detectors")))
+    assert_broken(broken, "fake_vision", "block_detectors 'blind'", "lacks detect")
 
 
 def test_factory_must_be_callable():
-    registry = load(("vision", plugin({"eye": FakeBlockDetector()}, kind="block_detectors")))
-    assert_broken(registry, "vision", "block_detectors 'eye': factory", "is not callable")
+    registry = load(("fake_vision", plugin({"eye": FakeBlockDetector()}, kind="block_detectors")))
+    assert_broken(registry, "fake_vision", "block_detectors 'eye': factory", "is not callable")
 
 
 def test_observer_missing_a_method():
@@ -396,7 +396,7 @@ def slip_registry():
 
     return load(("slip", plugin({"fake": FakeSlipDetector, "needs_model": NeedsModel,
                                  "undeclared": Undeclared}, kind="slip_detectors")),
-                ("vision", plugin({"fake_yolo": FakeBlockDetector}, kind="block_detectors")))
+                ("fake_vision", plugin({"fake_yolo": FakeBlockDetector}, kind="block_detectors")))
 
 
 def tree_with(plugins_yaml: str) -> str:

@@ -96,4 +96,4 @@ def test_the_plugin_is_chosen_from_a_tree_file(tmp_path):
     assert "heuristic" in registry.names("slip_detectors")
     spec = load_tree_text("version: 1\nplugins: {slip_detector: {name: heuristic, params: "
                           "{factor: 3.0}}}\nroot: success\n", registry, file="t.yaml")
-    assert spec.plugins["slip_detector"][0].params == {"weights": None, "factor": 3.0}
+    assert spec.plugins["slip_detector"][0].params == {"weights": "shipped", "factor": 3.0}

@@ -76,6 +76,54 @@ def _base_model(path: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(path)
 
 
+#: Physical slip mechanisms that :meth:`RigCase.without` can switch off (ablations).
+MECHANISMS = ("lever", "static_kinetic", "texture", "compliance")
+#: Wavelength range of the friction texture's components, in m.
+TEXTURE_WAVELENGTHS_M = (0.004, 0.02)
+#: Sinusoidal components of the friction texture.
+TEXTURE_COMPONENTS = 6
+
+
+class FrictionTexture:
+    """Friction that varies along the block's surface: why sliding shows in the normal force.
+
+    A real surface (a 3-D printed block's layer lines and flatness, a rubber pad's wear) does
+    not have one friction coefficient: it varies with position. While the pad sticks it sits on
+    one spot and the variation is invisible; while it slides it crosses the texture, the
+    tangential force follows ``mu_k(x) N`` and, through the lever
+    (``N = (tau - d F_t) / L``), so does the normal force: a fluctuation at the speed divided by
+    the wavelength (0.25-4 Hz for 4-20 mm at 5-15 mm/s, inside the 20 Hz stream's band) that
+    exists only during relative motion.
+
+    The profile is ``1 + amplitude * p(x)``: ``p`` a sum of :data:`TEXTURE_COMPONENTS` sines
+    with wavelengths log-uniform in :data:`TEXTURE_WAVELENGTHS_M` and uniform phases, drawn
+    from ``seed``, scaled to unit RMS, tabulated every 50 um over +/- 80 mm.
+
+    Args:
+        amplitude: RMS relative variation (0: no texture).
+        seed: seed of the profile.
+    """
+
+    _STEP_M = 5e-5
+    _HALF_RANGE_M = 0.08
+
+    def __init__(self, amplitude: float, seed: int) -> None:
+        rng = np.random.default_rng(seed)
+        low, high = TEXTURE_WAVELENGTHS_M
+        wavelengths = np.exp(rng.uniform(math.log(low), math.log(high), TEXTURE_COMPONENTS))
+        phases = rng.uniform(0.0, 2 * math.pi, TEXTURE_COMPONENTS)
+        x = np.arange(-self._HALF_RANGE_M, self._HALF_RANGE_M, self._STEP_M)
+        profile = np.sin(2 * math.pi * x[:, None] / wavelengths + phases).sum(axis=1)
+        profile /= math.sqrt(TEXTURE_COMPONENTS / 2)
+        self.amplitude = float(amplitude)
+        self._table = np.maximum(1.0 + self.amplitude * profile, 0.05).tolist()
+
+    def factor(self, x_m: float) -> float:
+        """The friction's relative value at position ``x_m`` along the surface."""
+        i = int((x_m + self._HALF_RANGE_M) / self._STEP_M)
+        return self._table[min(max(i, 0), len(self._table) - 1)]
+
+
 @dataclass(frozen=True)
 class RigCase:
     """One rig case: the paper's two variables plus the contact and sensor parameters.
@@ -98,6 +146,11 @@ class RigCase:
         slip_speed_m_s: relative speed above which the pad slides (friction switch and
             relative-motion labels), in m/s.
         stick_speed_m_s: re-stick threshold of the friction switch, in m/s.
+        texture_amplitude: RMS of the sliding friction's relative variation along the block's
+            surface (:class:`FrictionTexture`); 0 switches the texture off.
+        texture_seed: seed of the texture's profile.
+        press_drift_per_s: relative drift of the press torque per second from ``t = 0``
+            (a real grip's slow creep: a stable grasp is not perfectly constant).
         load_cell: the load-cell settings.
     """
 
@@ -116,6 +169,9 @@ class RigCase:
     settle_s: float = 0.3
     slip_speed_m_s: float = 1e-3
     stick_speed_m_s: float = 3e-4
+    texture_amplitude: float = 0.25
+    texture_seed: int = 0
+    press_drift_per_s: float = 0.0
     load_cell: LoadCellConfig = field(default_factory=LoadCellConfig)
 
     def __post_init__(self) -> None:
@@ -132,6 +188,12 @@ class RigCase:
                      "timestep_s", "slip_speed_m_s", "stick_speed_m_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not abs(self.press_drift_per_s) <= 0.2:
+            raise ValueError(f"press_drift_per_s must be in [-0.2, 0.2], got "
+                             f"{self.press_drift_per_s}")
+        if not 0 <= self.texture_amplitude <= 0.6:
+            raise ValueError(f"texture_amplitude must be in [0, 0.6], got "
+                             f"{self.texture_amplitude}")
         if self.hold_s < 0 or self.settle_s < 0:
             raise ValueError("hold_s and settle_s must be >= 0")
         if self.slide_speed_m_s <= self.slip_speed_m_s:
@@ -159,7 +221,9 @@ class RigCase:
         Ranges: ``mu_kinetic_ratio`` U(0.7, 0.95); ``slide_speed_m_s`` U(5, 15) mm/s;
         ``hold_s`` U(0.8, 1.2); pad stiffnesses log-uniform within x/1.5 of the defaults;
         ``contact_timeconst_s`` U(0.015, 0.03); load cell: ``noise_std_n`` U(0.005, 0.02),
-        ``offset_n`` U(-0.05, 0.05), ``bandwidth_hz`` U(25, 60).
+        ``offset_n`` U(-0.05, 0.05), ``bandwidth_hz`` U(25, 60); ``texture_amplitude``
+        U(0.15, 0.35), a ``texture_seed`` and ``press_drift_per_s`` U(-0.03, 0.03) (drawn
+        last, in that order).
 
         Args:
             normal_force_n: set press force in N.
@@ -185,6 +249,9 @@ class RigCase:
             contact_timeconst_s=float(rng.uniform(0.015, 0.03)),
             load_cell=cell,
         )
+        values["texture_amplitude"] = float(rng.uniform(0.15, 0.35))
+        values["texture_seed"] = int(rng.integers(2**31))
+        values["press_drift_per_s"] = float(rng.uniform(-0.03, 0.03))
         values.update(overrides)
         return cls(normal_force_n=float(normal_force_n), mu=float(mu), **values)  # type: ignore[arg-type]
 
@@ -192,8 +259,9 @@ class RigCase:
         """This case with physical slip mechanisms switched off, for ablations.
 
         Args:
-            *mechanisms: any of ``"lever"`` (``lever_offset_m = 0``) and ``"static_kinetic"``
-                (``mu_kinetic_ratio = 1``).
+            *mechanisms: any of :data:`MECHANISMS`: ``"lever"`` (``lever_offset_m = 0``),
+                ``"static_kinetic"`` (``mu_kinetic_ratio = 1``), ``"texture"``
+                (``texture_amplitude = 0``) and ``"compliance"`` (pad springs 20x stiffer).
 
         Returns:
             The modified case.
@@ -207,9 +275,13 @@ class RigCase:
                 changes["lever_offset_m"] = 0.0
             elif name == "static_kinetic":
                 changes["mu_kinetic_ratio"] = 1.0
+            elif name == "texture":
+                changes["texture_amplitude"] = 0.0
+            elif name == "compliance":
+                changes["pad_shear_stiffness_n_m"] = 20 * self.pad_shear_stiffness_n_m
+                changes["pad_normal_stiffness_n_m"] = 20 * self.pad_normal_stiffness_n_m
             else:
-                raise ValueError(
-                    f"unknown mechanism {name!r}; known: 'lever', 'static_kinetic'")
+                raise ValueError(f"unknown mechanism {name!r}; known: {', '.join(MECHANISMS)}")
         return replace(self, **changes)
 
 
@@ -373,6 +445,11 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
     v, tau, hold = case.slide_speed_m_s, case.drive_tau_s, case.hold_s
     sensordata, ctrl, qpos, geom_xpos = data.sensordata, data.ctrl, data.qpos, data.geom_xpos
     update = friction.update
+    texture = FrictionTexture(case.texture_amplitude, case.texture_seed)
+    press_torque, drift = case.normal_force_n * LEVER_LENGTH_M, case.press_drift_per_s
+    textured = case.texture_amplitude > 0
+    mu_k = case.mu_kinetic
+    pair_friction = model.pair_friction[pair]
     onset_step = -1
     steps_lost = 0
     j = 0
@@ -401,11 +478,18 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
                               - (geom_xpos[pad_geom, 0] - x_pad0))
                 speed20.append(speed(model, data))
             j += 1
+        if drift:
+            ctrl[press] = press_torque * (1.0 + drift * i * dt)
         s = i * dt - hold
         ctrl[drive] = v * (s - tau * (1.0 - math.exp(-s / tau))) if s > 0 else 0.0
         step(model, data)
         was_sliding = friction.sliding
         update(model, data)
+        if textured and friction.sliding:
+            mu = mu_k * texture.factor((qpos[block_q] - x_block0)
+                                       - (geom_xpos[pad_geom, 0] - x_pad0))
+            pair_friction[0] = mu
+            pair_friction[1] = mu
         if onset_step < 0:
             if friction.sliding and not was_sliding:
                 onset_step = i

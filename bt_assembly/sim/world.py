@@ -266,6 +266,14 @@ class AssemblyWorld:
         """TCP position (m) and rotation matrix in the world frame."""
         return self.kinematics.tcp_pose(self.data)
 
+    def telemetry(self) -> dict[str, Any]:
+        """What the run log records of the world every tick (see :mod:`bt_assembly.runlog`)."""
+        tcp, _ = self.tcp_pose()
+        return {"time_s": round(self.time_s, 6), "load_cell_n": round(self.load_cell_n(), 5),
+                "tcp_m": [round(float(v), 5) for v in tcp],
+                "gripper_opening_m": round(self.gripper.opening_m(self.data), 5),
+                "heavy_displacement_m": round(self.heavy_displacement_m(), 5)}
+
     def load_cell_n(self) -> float:
         """The latest 20 Hz load-cell reading (N); NaN before the first one."""
         return self.load_cell.output_n

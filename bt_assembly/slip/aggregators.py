@@ -35,6 +35,8 @@ class Aggregator(Protocol):
     """A streaming slip decision from per-tick detector output."""
 
     name: ClassVar[str]
+    #: what :meth:`update` is fed each tick: ``"flag"`` (bool) or ``"probability"``.
+    INPUT: ClassVar[str]
     PARAMS: ClassVar[tuple[Param, ...]]
 
     def update(self, value: Any) -> bool:
@@ -77,6 +79,7 @@ class VoteAggregator:
     """
 
     name: ClassVar[str] = "vote"
+    INPUT: ClassVar[str] = "flag"
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("window", "int", "Number of recent slip flags the vote looks at.", default=10,
               minimum=1, maximum=1000, blackboard=False),
@@ -143,6 +146,7 @@ class CusumAggregator:
     """
 
     name: ClassVar[str] = "cusum"
+    INPUT: ClassVar[str] = "probability"
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("drift", "float", "Probability subtracted per tick; below it evidence drains.",
               default=0.5, minimum=0.0, maximum=1.0, blackboard=False),

@@ -53,6 +53,7 @@ from .detector import (
     check_feature,
     check_windows,
     read_weights,
+    resolve_weights,
     write_weights,
 )
 from .windows import feature_length, features
@@ -117,6 +118,7 @@ class SvmDetector(WindowDetector):
         self.intercept = 0.0
         self.calibration = (1.0, 0.0)
         self.trained = False
+        weights = resolve_weights(weights, "svm", ".json")
         if weights is not None:
             self._restore(read_weights(weights, self.FORMAT), weights)
             self.threshold = threshold
@@ -250,6 +252,7 @@ class RandomForestDetector(WindowDetector):
         self.forest: Any = None
         self.trees: dict[str, np.ndarray] | None = None
         self.trained = False
+        weights = resolve_weights(weights, "random_forest", ".npz")
         if weights is not None:
             self._restore(*_read_npz(weights, self.FORMAT), weights)
             self.threshold = threshold

@@ -749,11 +749,13 @@ class ProgressBar:
         stream: where to draw.
         width: characters between the brackets.
         max_rate_hz: redraw limit.
+        unit: what is counted (``cases``, ``episodes``).
     """
 
     def __init__(self, stream: IO[str] | None = None, width: int = 30,
-                 max_rate_hz: float = 10.0) -> None:
+                 max_rate_hz: float = 10.0, unit: str = "cases") -> None:
         self.stream = stream if stream is not None else sys.stderr
+        self.unit = unit
         self.width = width
         self.min_interval_s = 1.0 / max_rate_hz
         self._start_s: float | None = None
@@ -780,7 +782,7 @@ class ProgressBar:
             eta = f", ETA {(total - completed) * elapsed / rate_done:.0f} s"
         else:
             eta = ", ETA ?"
-        self.stream.write(f"\r[{bar}] {completed}/{total} cases, {elapsed:.0f} s{eta}")
+        self.stream.write(f"\r[{bar}] {completed}/{total} {self.unit}, {elapsed:.0f} s{eta}")
         if finished:
             self.stream.write("\n")
         self.stream.flush()

@@ -27,11 +27,35 @@ from .windows import FEATURE_KINDS, StreamingWindow
 
 #: The tree-file parameters every trained detector plugin takes.
 TRAINED_DETECTOR_PARAMS = (
-    Param("weights", "str", "Weights file to load; untrained when null.", default=None,
-          blackboard=False),
+    Param("weights", "str", "Weights file to load; 'shipped' (default): the project's Model-1 "
+          "weights; null: untrained.", default="shipped", blackboard=False),
     Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
           minimum=0.01, maximum=0.99, blackboard=False),
 )
+
+
+#: The ``weights`` value that names a detector's shipped default weights.
+SHIPPED = "shipped"
+
+
+def shipped_weights_dir() -> Path:
+    """The folder of the shipped weights (``bt_assembly/slip/weights``) and their metadata."""
+    return Path(__file__).resolve().parent / "weights"
+
+
+def resolve_weights(weights: str | Path | None, name: str, suffix: str) -> str | Path | None:
+    """``weights`` with :data:`SHIPPED` replaced by the shipped file of detector ``name``.
+
+    Raises:
+        WeightsError: ``shipped`` was asked for but no shipped weights exist for ``name``.
+    """
+    if weights != SHIPPED:
+        return weights
+    path = shipped_weights_dir() / f"{name}{suffix}"
+    if not path.is_file():
+        raise WeightsError(f"{path}: no shipped weights for the {name} detector (make "
+                           f"slip-weights trains them)")
+    return path
 
 
 def check_feature(feature: str) -> None:

@@ -218,9 +218,9 @@ def record_duration_s(hold_s: float, slide_distance_m: float, slide_speed_m_s: f
     return hold_s + 1.875 * slide_distance_m / slide_speed_m_s + tail_s
 
 
-def draw_instance(seed: int, case_id: int, grip_level_mm: float, *, hold_s: float = 1.0,
+def draw_instance(seed: int, case_id: int, grip_level_mm: float, *, hold_s: float = 3.0,
                   slide_distance_m: float = 0.04, slide_speed_m_s: float = 0.025,
-                  tail_s: float = 0.5, grip_settle_s: float = 1.0) -> ExperimentalInstance:
+                  tail_s: float = 0.5, grip_settle_s: float = 2.0) -> ExperimentalInstance:
     """Instance ``case_id``'s parameters, from ``numpy.random.default_rng([seed, case_id])``."""
     rng = np.random.default_rng([seed, case_id])
     ranges = EXPERIMENTAL_RANGES
@@ -491,11 +491,11 @@ def generate_experimental_dataset(
     instances: int = 100,
     grip_levels_mm: Sequence[float] = GRIP_LEVELS_MM,
     workers: int | None = None,
-    hold_s: float = 1.0,
+    hold_s: float = 3.0,
     slide_distance_m: float = 0.04,
     slide_speed_m_s: float = 0.025,
     tail_s: float = 0.5,
-    grip_settle_s: float = 1.0,
+    grip_settle_s: float = 2.0,
     shard_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,

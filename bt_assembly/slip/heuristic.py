@@ -17,7 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from ..tree.params import Param
-from .detector import WeightsError, WindowDetector, check_windows, read_weights, write_weights
+from .detector import (
+    WeightsError,
+    WindowDetector,
+    check_windows,
+    read_weights,
+    resolve_weights,
+    write_weights,
+)
 from .windows import features
 
 
@@ -32,8 +39,9 @@ class GradientHeuristic(WindowDetector):
 
     FORMAT = "bt-assembly-slip-heuristic/1"
     PARAMS = (
-        Param("weights", "str", "Weights file (JSON) to load; untrained when null.",
-              default=None, blackboard=False),
+        Param("weights", "str", "Weights file (JSON) to load; 'shipped' (default): the "
+              "project's calibration on the rig set; null: uncalibrated.", default="shipped",
+              blackboard=False),
         Param("factor", "float", "Threshold as a multiple of the largest no-slip gradient.",
               default=3.0, minimum=0.1, blackboard=False),
     )
@@ -43,6 +51,7 @@ class GradientHeuristic(WindowDetector):
         super().__init__(window_size)
         self.factor = float(factor)
         self.threshold_n_s = threshold_n_s
+        weights = resolve_weights(weights, "heuristic", ".json")
         if weights is not None:
             loaded = self.load(weights)
             self.window_size, self.factor = loaded.window_size, loaded.factor

@@ -11,8 +11,15 @@ All three map one window (20 samples, turned into one of the paper's four input 
 
 Weights are Xavier-normal initialised (the paper's default), biases zero; the loss is binary
 cross-entropy (the paper's cross-entropy for one sigmoid output); the optimizer Adam. Training
-is seeded and deterministic on CPU (``torch.use_deterministic_algorithms``). Inputs are scaled
-by statistics of the training set, saved with the weights.
+is seeded and deterministic on CPU (``torch.use_deterministic_algorithms``).
+
+Input scaling (``scaling``): ``"window"`` (the default) subtracts each window's own mean from
+the feature before the training set's standard deviation scales it; ``"dataset"`` subtracts
+the training set's mean instead (the plain recipe). The absolute level of the force is the grip
+force, not slip: a network that sees it learns which force bands slipped in training, and
+fails on bands it never saw. Measured on the rig set split by condition (LSTM, force input,
+rel-motion(10), 6 epochs on half the training windows): ``dataset`` 78.0 % sensitivity /
+45.9 % specificity, ``window`` 93.5 % / 91.3 %. The statistics are saved with the weights.
 
 Weights files are ``torch.save`` of plain tensors and numbers, read back with
 ``torch.load(weights_only=True)``, which refuses any pickled code.
@@ -34,10 +41,13 @@ from .detector import (
     WindowDetector,
     check_feature,
     check_windows,
+    resolve_weights,
 )
 from .windows import FEATURE_KINDS, feature_length, features
 
 ARCHITECTURES = ("lstm", "rnn", "cnn")
+#: Input scalings (see the module docstring).
+SCALINGS = ("window", "dataset")
 
 
 class _Recurrent(nn.Module):
@@ -89,6 +99,8 @@ class NeuralDetector(WindowDetector):
         batch_size: training batch size.
         learning_rate: Adam's learning rate.
         seed: training seed (initialisation and batch order).
+        scaling: ``"window"`` (centre each window on its own mean) or ``"dataset"`` (on the
+            training set's mean); see the module docstring.
         weights: a weights file to load instead of training.
     """
 
@@ -98,12 +110,15 @@ class NeuralDetector(WindowDetector):
     def __init__(self, architecture: str = "lstm", feature: str = "force",
                  window_size: int = 20, threshold: float = 0.5, epochs: int = 20,
                  batch_size: int = 256, learning_rate: float = 2e-3, seed: int = 0,
-                 weights: str | None = None):
+                 scaling: str = "window", weights: str | None = None):
         if architecture not in ARCHITECTURES:
             raise ValueError(f"unknown architecture {architecture!r}; known: "
                              f"{', '.join(ARCHITECTURES)}")
         check_feature(feature)
+        if scaling not in SCALINGS:
+            raise ValueError(f"unknown scaling {scaling!r}; known: {', '.join(SCALINGS)}")
         super().__init__(window_size, threshold)
+        self.scaling = scaling
         self.architecture = architecture
         self.feature = feature
         self.epochs = epochs
@@ -114,20 +129,27 @@ class NeuralDetector(WindowDetector):
         self.scale = 1.0
         self.network = _network(architecture)
         self.trained = False
+        weights = resolve_weights(weights, architecture, ".pt")
         if weights is not None:
             self._restore(_read(weights, self.FORMAT), weights)
             self.threshold = threshold
 
     # -- training ----------------------------------------------------------------------
 
-    def _inputs(self, windows: np.ndarray) -> torch.Tensor:
+    def _features(self, windows: np.ndarray) -> np.ndarray:
         x = features(check_windows(windows, self.window_size), self.feature)
+        if self.scaling == "window":
+            x = x - x.mean(axis=-1, keepdims=True)
+        return x
+
+    def _inputs(self, windows: np.ndarray) -> torch.Tensor:
+        x = self._features(windows)
         return torch.from_numpy(((x - self.mean) / self.scale).astype(np.float32))
 
     def fit(self, windows: np.ndarray, labels: np.ndarray) -> None:
         """Train on windows (n, window_size) and 0/1 labels (n,), deterministically."""
         labels = np.asarray(labels, dtype=np.float32)
-        raw = features(check_windows(windows, self.window_size), self.feature)
+        raw = self._features(windows)
         if len(raw) != len(labels):
             raise ValueError(f"{len(raw)} windows but {len(labels)} labels")
         self.mean = float(raw.mean())
@@ -172,7 +194,7 @@ class NeuralDetector(WindowDetector):
         path.parent.mkdir(parents=True, exist_ok=True)
         payload: dict[str, Any] = {
             **self.header(), "architecture": self.architecture, "feature": self.feature,
-            "mean": self.mean, "scale": self.scale,
+            "scaling": self.scaling, "mean": self.mean, "scale": self.scale,
             "state_dict": {k: v.detach().clone() for k, v in self.network.state_dict().items()},
         }
         temporary = path.with_name(path.name + ".tmp")
@@ -192,6 +214,7 @@ class NeuralDetector(WindowDetector):
         try:
             self.architecture = str(payload["architecture"])
             self.feature = str(payload["feature"])
+            self.scaling = str(payload.get("scaling", "dataset"))
             self.window_size = int(payload["window_size"])
             self.threshold = float(payload["threshold"])
             self.mean, self.scale = float(payload["mean"]), float(payload["scale"])
@@ -201,6 +224,8 @@ class NeuralDetector(WindowDetector):
             message = str(error).splitlines()[0]
             raise WeightsError(f"{path}: weights do not match a {payload.get('architecture')} "
                                f"detector: {message}") from None
+        if self.scaling not in SCALINGS:
+            raise WeightsError(f"{path}: unknown input scaling {self.scaling!r}")
         if self.feature not in FEATURE_KINDS or feature_length(self.feature,
                                                                self.window_size) < 1:
             raise WeightsError(f"{path}: unknown input feature {self.feature!r}")

@@ -11,7 +11,12 @@
 
 from __future__ import annotations
 
+import inspect
+import json
+import sys
+import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -88,3 +93,69 @@ def evaluate(detector: Any, data: Windowed) -> dict[str, Any]:
         "specificity_ci95": matrix.interval("specificity"),
         "confusion": matrix.as_dict(),
     }
+
+
+def metadata_path(weights: str | Path) -> Path:
+    """Where the metadata of a weights file goes: ``lstm.pt`` -> ``lstm.meta.json``."""
+    weights = Path(weights)
+    return weights.with_name(weights.stem + ".meta.json")
+
+
+def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path,
+                   feature: str = "force", tagging: str = "rel_motion_10",
+                   split: str = "condition", epochs: int = 20, seed: int = 0,
+                   experimental: str | Path | None = None) -> dict[str, Any]:
+    """Train one detector on a rig dataset, save it, and write its metadata beside it.
+
+    The detector is built by ``factory`` with only the training options its constructor takes
+    (``feature``, ``epochs``, ``seed``) and no weights, trained on the training split's
+    windows, and evaluated on the held-out split (and on ``experimental``, an xarm dataset
+    that is never trained on).
+
+    Returns:
+        The metadata written to :func:`metadata_path` (``out``): ``detector``, ``feature``,
+        ``tagging``, ``split``, ``epochs``, ``seed``, ``data`` (folder, seed and fingerprint of
+        each dataset), ``train_windows``, ``train_wall_s``, ``metrics`` (split name ->
+        :func:`evaluate`'s result), ``command`` (the command line) and ``metadata_file``.
+    """
+    from .datasets import load_rig_dataset
+
+    dataset = load_rig_dataset(data)
+    if split == "case":
+        train_cases, test_cases = split_by_case(len(dataset), seed)
+    else:
+        train_cases, test_cases = split_by_condition(dataset)
+    train = windowed(dataset, train_cases, tagging)
+    wanted: dict[str, Any] = {"feature": feature, "epochs": epochs, "seed": seed,
+                              "weights": None}
+    accepted = inspect.signature(factory).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in accepted.values()):
+        wanted = {k: v for k, v in wanted.items() if k in accepted}
+    detector = factory(**wanted)
+    started = time.perf_counter()
+    detector.fit(train.windows, train.tags)
+    wall_s = time.perf_counter() - started
+    detector.save(out)
+    sources = {"rig": dataset}
+    metrics = {f"held-out rig (split by {split})":
+               evaluate(detector, windowed(dataset, test_cases, tagging))}
+    if experimental is not None:
+        from .experimental import load_experimental_dataset
+
+        xarm = load_experimental_dataset(experimental)
+        sources["experimental"] = xarm
+        metrics["experimental"] = evaluate(detector, windowed(xarm, np.arange(len(xarm)),
+                                                              tagging))
+    meta = {
+        "detector": name, "feature": feature, "tagging": tagging, "split": split,
+        "epochs": epochs, "seed": seed,
+        "data": {key: {"folder": str(ds.directory), "seed": ds.seed,
+                       "fingerprint": ds.manifest.get("fingerprint")}
+                 for key, ds in sources.items()},
+        "train_windows": len(train.tags), "train_wall_s": round(wall_s, 2),
+        "metrics": metrics,
+        "command": " ".join(["bt-assembly", *sys.argv[1:]]),
+        "metadata_file": str(metadata_path(out)),
+    }
+    metadata_path(out).write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+    return meta

@@ -1,0 +1,462 @@
+"""Seeded campaigns: many episodes of one tree, judged from the simulator's ground truth.
+
+``bt-assembly eval TREE --episodes N --seed S --workers K --out DIR`` runs episodes with
+seeds ``S, S+1, ..., S+N-1`` (episode ``i`` is ``bt-assembly run TREE --seed S+i``) on ``K``
+local processes and writes, in ``DIR``:
+
+- ``episodes.jsonl``: one :class:`EpisodeResult` per line, appended (and flushed to disk) as
+  each episode ends, in completion order. An interrupted campaign started again with the same
+  tree and seeds keeps every complete line, drops a torn last line, and runs only the seeds
+  that are missing: no episode lost or counted twice. A different tree file (by SHA-256) or
+  seed range is refused unless ``overwrite``.
+- ``summary.json``: :func:`summarize` of all episodes (keys in its docstring).
+
+Success criteria (:class:`TaskMonitor`, checked every tick from ground truth, never from
+what the tree believes):
+
+- ``latched``: the black and blue blocks are held by their magnets at the end;
+- ``pushed``: the heavy object moved at least ``push_target_m`` (default 0.04 m);
+- ``not_dropped``: the black block never left the fingers while it was lifted off the table
+  (z above :data:`LIFTED_Z_M`) outside a release;
+- ``slips_caught``: every slip of the held block in the fingers (relative speed above
+  :data:`SLIP_SPEED_M_S` for two ticks while both pads touch it) was followed by a slip
+  declaration of the guard while it lasted (or within :data:`CATCH_WINDOW_S` after), and the
+  run recovered from it (the episode still succeeded);
+- and the tree's outcome is SUCCESS.
+
+A slip declaration with no true slip in progress (none in the last :data:`CATCH_WINDOW_S`)
+is a *false declaration*.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import UsageError
+
+#: Relative speed of the held block in the fingers above which it slips, in m/s. A settled
+#: grasp creeps at 1-2.5 mm/s in MuJoCo's soft contact; the gentle grip's slip during the
+#: push is 20-30 mm/s.
+SLIP_SPEED_M_S = 0.005
+#: A declaration up to this long after a true slip ended still counts as catching it, in s.
+CATCH_WINDOW_S = 1.0
+#: Height of the black block's center above which it is lifted off the table, in m (the
+#: block is 0.04 m tall and rests at z = 0.02).
+LIFTED_Z_M = 0.035
+FORMAT = "bt-assembly-campaign/1"
+EPISODES_FILE = "episodes.jsonl"
+SUMMARY_FILE = "summary.json"
+
+
+@dataclass
+class EpisodeResult:
+    """One episode, judged from ground truth.
+
+    Attributes:
+        seed: the episode's seed.
+        success: the tree succeeded and every criterion held.
+        outcome: the tree's outcome (SUCCESS, FAILURE, TICK_LIMIT).
+        checks: criterion name -> whether it held (see the module docstring).
+        failed_node: path of the leaf whose failure ended the run (None on success).
+        failure_reason: that leaf's feedback message, or the first criterion that failed.
+        true_slips: slips of the held block in the fingers.
+        slips_detected: of those, the ones the guard declared.
+        slip_declarations: the guard's ``slip`` events.
+        false_declarations: declarations with no true slip in progress.
+        detection_latency_s: per detected slip, declaration time minus onset.
+        slip_distance_mm: per detected slip, how far the block had slid in the fingers at
+            the declaration.
+        corrective_actions: nodes named ``regrip*`` that succeeded.
+        sensor_faults: the guard's ``sensor_fault`` events.
+        peak_grip_n: the largest load-cell reading while the block was held.
+        mean_grip_n: the mean reading while it was held.
+        heavy_displacement_m: how far the heavy object moved.
+        simulated_s: simulated time of the episode.
+        wall_s: wall-clock time of the episode.
+    """
+
+    seed: int
+    success: bool
+    outcome: str
+    checks: dict[str, bool]
+    failed_node: str | None
+    failure_reason: str | None
+    true_slips: int
+    slips_detected: int
+    slip_declarations: int
+    false_declarations: int
+    detection_latency_s: list[float]
+    slip_distance_mm: list[float]
+    corrective_actions: int
+    sensor_faults: int
+    peak_grip_n: float
+    mean_grip_n: float
+    heavy_displacement_m: float
+    simulated_s: float
+    wall_s: float
+
+
+@dataclass
+class _Slip:
+    onset_s: float
+    start_in_tcp: np.ndarray
+    end_s: float
+    declared_s: float | None = None
+    distance_mm: float | None = None
+
+
+@dataclass
+class TaskMonitor:
+    """Watches the world after every tick and judges the episode (module docstring).
+
+    Args:
+        push_target_m: heavy-object displacement the push must reach.
+        block: the held block's name.
+        target: the block it is mated with.
+    """
+
+    push_target_m: float = 0.04
+    block: str = "black"
+    target: str = "blue"
+    slips: list[_Slip] = field(default_factory=list)
+    declarations: list[float] = field(default_factory=list)
+    false_declarations: int = 0
+    dropped: bool = False
+    grip_n: list[float] = field(default_factory=list)
+    _history: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    _fast_ticks: int = 0
+    _held_lifted: bool = False
+
+    def observe(self, world: Any, record: dict[str, Any], period_s: float) -> None:
+        """Update from the world's state after one tick and that tick's record."""
+        now = float(world.time_s)
+        held = self.block in world.blocks_between_pads()
+        in_tcp = np.asarray(world.block_in_tcp(self.block), dtype=float)
+        z = float(world.block_pose(self.block).position_m[2])
+        if held:
+            reading = float(world.load_cell_n())
+            if math.isfinite(reading):
+                self.grip_n.append(reading)
+        releasing = any(p.rsplit("/", 1)[-1].startswith("release") and s == "RUNNING"
+                        for p, s in record.get("changed", {}).items())
+        if self._held_lifted and not held and z > LIFTED_Z_M and not releasing:
+            self.dropped = True
+        self._held_lifted = held and z > LIFTED_Z_M
+        speed = 0.0
+        if held and self._history:
+            speed = float(np.linalg.norm(in_tcp - self._history[-1][1])) / period_s
+        self._fast_ticks = self._fast_ticks + 1 if speed > SLIP_SPEED_M_S else 0
+        if self._fast_ticks == 2:  # the slide began at the sample before the first fast step
+            onset_s, start = self._history[-2]
+            self.slips.append(_Slip(onset_s, start, now))
+        elif self._fast_ticks > 2:
+            self.slips[-1].end_s = now
+        self._history = [*self._history[-1:], (now, in_tcp)] if held else []
+        for event in record.get("events", []):
+            if event.get("kind") != "slip":
+                continue
+            self.declarations.append(now)
+            open_slip = next((s for s in reversed(self.slips)
+                              if s.onset_s <= now <= s.end_s + CATCH_WINDOW_S), None)
+            if open_slip is None:
+                self.false_declarations += 1
+            elif open_slip.declared_s is None:
+                open_slip.declared_s = now
+                open_slip.distance_mm = 1000 * float(
+                    np.linalg.norm(in_tcp - open_slip.start_in_tcp))
+
+    def checks(self, world: Any) -> dict[str, bool]:
+        """The success criteria at the end of the episode."""
+        return {
+            "latched": bool(world.latched(self.block, self.target)),
+            "pushed": bool(world.heavy_displacement_m() >= self.push_target_m),
+            "not_dropped": not self.dropped,
+            "slips_caught": all(s.declared_s is not None for s in self.slips),
+        }
+
+
+def _failure(records: list[dict[str, Any]]) -> tuple[str | None, str | None]:
+    """The deepest node that turned FAILURE last, and its feedback message."""
+    feedback: dict[str, str] = {}
+    failed: str | None = None
+    for record in records:
+        feedback.update(record.get("feedback", {}))
+        leaves = [p for p, s in record.get("changed", {}).items() if s == "FAILURE"]
+        if leaves:
+            failed = max(leaves, key=lambda p: p.count("/"))
+    return failed, feedback.get(failed) if failed else None
+
+
+def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
+                max_ticks: int = 6000, plugins: str | None = None) -> EpisodeResult:
+    """Run one seeded episode of ``tree`` and judge it (see the module docstring)."""
+    from .plugins import load_registry
+    from .runner import Runner
+    from .tree.loader import load_tree
+
+    started = time.perf_counter()
+    registry = _registry_cache(plugins, load_registry)
+    spec = load_tree(tree, registry)
+    runner = Runner(spec, registry, seed=seed, record_blackboard=False)
+    runner.start()
+    world = runner.context.world
+    if world is None:
+        raise UsageError(f"{tree}: a campaign needs a tree with a scene")
+    monitor = TaskMonitor(push_target_m=push_target_m)
+    records: list[dict[str, Any]] = []
+    outcome = "TICK_LIMIT"
+    sensor_faults = corrective = 0
+    try:
+        for _ in range(max_ticks):
+            record = runner.tick()
+            records.append({"changed": record["changed"], "feedback": record["feedback"]})
+            monitor.observe(world, record, runner.context.clock.period_s)
+            sensor_faults += sum(e["kind"] == "sensor_fault" for e in record["events"])
+            corrective += sum(s == "SUCCESS" and p.rsplit("/", 1)[-1].startswith("regrip")
+                              for p, s in record["changed"].items())
+            if record["status"] in ("SUCCESS", "FAILURE"):
+                outcome = record["status"]
+                break
+        checks = monitor.checks(world)
+        heavy = float(world.heavy_displacement_m())
+        simulated = float(runner.context.clock.time_s)
+    finally:
+        runner.close()
+    failed_node, reason = _failure(records) if outcome != "SUCCESS" else (None, None)
+    success = outcome == "SUCCESS" and all(checks.values())
+    if outcome == "SUCCESS" and not success:
+        reason = "criteria not met: " + ", ".join(k for k, v in checks.items() if not v)
+    elif outcome == "TICK_LIMIT":
+        reason = f"timeout: no outcome after {max_ticks} ticks"
+    detected = [s for s in monitor.slips if s.declared_s is not None]
+    grip = monitor.grip_n
+    return EpisodeResult(
+        seed=seed, success=success, outcome=outcome, checks=checks, failed_node=failed_node,
+        failure_reason=reason, true_slips=len(monitor.slips), slips_detected=len(detected),
+        slip_declarations=len(monitor.declarations),
+        false_declarations=monitor.false_declarations,
+        detection_latency_s=[round(s.declared_s - s.onset_s, 3) for s in detected],
+        slip_distance_mm=[round(s.distance_mm or 0.0, 2) for s in detected],
+        corrective_actions=corrective, sensor_faults=sensor_faults,
+        peak_grip_n=round(max(grip), 3) if grip else 0.0,
+        mean_grip_n=round(float(np.mean(grip)), 3) if grip else 0.0,
+        heavy_displacement_m=round(heavy, 4), simulated_s=round(simulated, 3),
+        wall_s=round(time.perf_counter() - started, 3))
+
+
+_REGISTRIES: dict[str | None, Any] = {}
+
+
+def _registry_cache(plugins: str | None, load: Callable[..., Any]) -> Any:
+    """One plugin registry per process (loading entry points costs about a second)."""
+    if plugins not in _REGISTRIES:
+        _REGISTRIES[plugins] = load(plugins)
+    return _REGISTRIES[plugins]
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (95 % by default)."""
+    if trials == 0:
+        return (0.0, 1.0)
+    p = successes / trials
+    denominator = 1 + z * z / trials
+    center = (p + z * z / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return (max(0.0, center - half), min(1.0, center + half))
+
+
+def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The campaign's summary.
+
+    Keys: ``episodes``; ``successes``; ``success_rate`` and ``success_ci95`` (Wilson);
+    ``failures`` (reason -> count); ``true_slips``, ``slips_detected``,
+    ``slip_declarations``, ``false_declarations``, ``corrective_actions``, ``sensor_faults``
+    (totals); ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null
+    when none); ``mean_grip_n`` and ``peak_grip_n`` (means over episodes);
+    ``mean_simulated_s`` and ``mean_wall_s``.
+    """
+    n = len(episodes)
+    successes = sum(bool(e["success"]) for e in episodes)
+    failures: dict[str, int] = {}
+    for e in episodes:
+        if not e["success"]:
+            key = f"{e['failed_node'] or 'criteria'}: {e['failure_reason']}"
+            failures[key] = failures.get(key, 0) + 1
+    latencies = [v for e in episodes for v in e["detection_latency_s"]]
+    distances = [v for e in episodes for v in e["slip_distance_mm"]]
+
+    def total(key: str) -> int:
+        return int(sum(e[key] for e in episodes))
+
+    def mean(key: str) -> float | None:
+        return round(float(np.mean([e[key] for e in episodes])), 3) if n else None
+
+    return {
+        "episodes": n, "successes": successes,
+        "success_rate": successes / n if n else None,
+        "success_ci95": list(wilson_interval(successes, n)),
+        "failures": dict(sorted(failures.items(), key=lambda kv: -kv[1])),
+        **{key: total(key) for key in ("true_slips", "slips_detected", "slip_declarations",
+                                        "false_declarations", "corrective_actions",
+                                        "sensor_faults")},
+        "median_latency_s": float(np.median(latencies)) if latencies else None,
+        "median_slip_distance_mm": float(np.median(distances)) if distances else None,
+        "mean_grip_n": mean("mean_grip_n"), "peak_grip_n": mean("peak_grip_n"),
+        "mean_simulated_s": mean("simulated_s"), "mean_wall_s": mean("wall_s"),
+    }
+
+
+@dataclass
+class Campaign:
+    """A campaign's identity: what makes two runs of it the same campaign.
+
+    Attributes:
+        tree: the tree file.
+        seed: the first episode's seed.
+        episodes: number of episodes.
+        push_target_m: the push criterion.
+    """
+
+    tree: str
+    seed: int
+    episodes: int
+    push_target_m: float = 0.04
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(range(self.seed, self.seed + self.episodes))
+
+    def header(self) -> dict[str, Any]:
+        digest = hashlib.sha256(Path(self.tree).read_bytes()).hexdigest()
+        return {"type": "campaign", "format": FORMAT, "tree_sha256": digest,
+                **asdict(self)}
+
+
+def _read_done(path: Path, header: dict[str, Any], overwrite: bool) -> list[dict[str, Any]]:
+    """Complete episode lines of a previous run of the same campaign (torn lines dropped)."""
+    if not path.is_file() or overwrite:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(header) + "\n", encoding="utf-8")
+        return []
+    lines = path.read_text(encoding="utf-8").splitlines()
+    try:
+        old = json.loads(lines[0]) if lines else {}
+    except json.JSONDecodeError:
+        old = {}
+    compared = ("format", "tree_sha256", "seed", "push_target_m")
+    if any(old.get(k) != header[k] for k in compared):
+        raise UsageError(f"{path}: holds another campaign (tree, seed or criteria differ); "
+                         f"use another --out or --overwrite")
+    done: dict[int, dict[str, Any]] = {}
+    for line in lines[1:]:
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line torn by an interruption: that episode runs again
+        if isinstance(entry, dict) and entry.get("seed") in header_seeds(header):
+            done.setdefault(int(entry["seed"]), entry)
+    # rewrite without torn or duplicate lines, so the file stays one line per episode
+    path.write_text("".join(json.dumps(x) + "\n" for x in [header, *done.values()]),
+                    encoding="utf-8")
+    return list(done.values())
+
+
+def header_seeds(header: dict[str, Any]) -> range:
+    return range(int(header["seed"]), int(header["seed"]) + int(header["episodes"]))
+
+
+def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
+                 engine: str = "local", address: str | None = None, overwrite: bool = False,
+                 plugins: str | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Run (or finish) a campaign into ``out_dir`` and return its summary.
+
+    Args:
+        campaign: tree, seeds and criteria.
+        out_dir: folder of ``episodes.jsonl`` and ``summary.json``.
+        workers: local processes (``engine="local"``).
+        engine: ``local`` (processes on this machine) or ``ray`` (a Ray cluster).
+        address: the Ray cluster's address (``engine="ray"``; None starts a local one).
+        overwrite: start again even if ``out_dir`` holds another campaign.
+        plugins: restrict plugin loading, as ``--plugins``.
+        progress: ``progress(done, total)`` after each episode.
+    """
+    out = Path(out_dir)
+    path = out / EPISODES_FILE
+    header = campaign.header()
+    episodes = _read_done(path, header, overwrite)
+    todo = [s for s in campaign.seeds if s not in {e["seed"] for e in episodes}]
+    total = len(campaign.seeds)
+    if progress:
+        progress(len(episodes), total)
+
+    def finish(result: dict[str, Any]) -> None:
+        with path.open("a", encoding="utf-8") as stream:
+            stream.write(json.dumps(result) + "\n")
+            stream.flush()
+            os.fsync(stream.fileno())
+        episodes.append(result)
+        if progress:
+            progress(len(episodes), total)
+
+    options = {"push_target_m": campaign.push_target_m, "plugins": plugins}
+    if engine == "ray":
+        _run_ray(campaign.tree, todo, options, address, finish)
+    elif engine == "local":
+        _run_local(campaign.tree, todo, options, workers, finish)
+    else:
+        raise UsageError(f"unknown engine {engine!r}; known: local, ray")
+    episodes.sort(key=lambda e: e["seed"])
+    summary = {"campaign": header, **summarize(episodes)}
+    (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    return summary
+
+
+def _episode_dict(tree: str, seed: int, options: dict[str, Any]) -> dict[str, Any]:
+    return asdict(run_episode(tree, seed, **options))
+
+
+def _run_local(tree: str, seeds: list[int], options: dict[str, Any], workers: int,
+               finish: Callable[[dict[str, Any]], None]) -> None:
+    if workers <= 1:
+        for seed in seeds:
+            finish(_episode_dict(tree, seed, options))
+        return
+    import multiprocessing
+
+    from .slip.datasets import MP_START_METHOD
+
+    context = multiprocessing.get_context(MP_START_METHOD)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        pending: set[Future] = {pool.submit(_episode_dict, tree, s, options) for s in seeds}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                finish(future.result())
+
+
+def _run_ray(tree: str, seeds: list[int], options: dict[str, Any], address: str | None,
+             finish: Callable[[dict[str, Any]], None]) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise UsageError("--engine ray needs Ray: pip install 'bt-assembly[ray]'") from None
+    ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    remote = ray.remote(_episode_dict)
+    text = Path(tree).resolve()
+    pending = [remote.remote(str(text), s, options) for s in seeds]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            finish(ray.get(ref))

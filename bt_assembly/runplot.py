@@ -1,0 +1,149 @@
+"""The paper's Fig. 9 from a run log: normal force, the TCP's Y coordinate and the slip flag,
+with the task's phases shaded.
+
+Phases (from the log alone, so any run of a tree with a ``slip_guard`` can be plotted):
+
+- **Normal operation**: from the start to the first tick the guard flagged slip in the window
+  that ended in a declaration;
+- **Slip detection**: from that first flag to the guard's ``slip`` event (the aggregator's
+  latency);
+- **Corrective action**: from the declaration to the first tick the guard is active again
+  (release, back off, regrip: the new grasp has settled);
+- **Task completion**: from there to the end.
+
+A run without a slip declaration is one "Normal operation" phase.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .runlog import read_log
+
+PHASE_COLORS = {
+    "Normal operation": "#d9f0d3",
+    "Slip detection": "#fde0ae",
+    "Corrective action": "#f4b6b6",
+    "Task completion": "#c6dbef",
+}
+
+
+@dataclass
+class RunSeries:
+    """Per-tick series of a run log.
+
+    Attributes:
+        time_s: tick instants (simulated).
+        force_n: load-cell reading after each tick.
+        tcp_y_m: the TCP's Y coordinate.
+        slip_probability: the guard's latest probability (NaN when inactive).
+        slip_flag: the guard's flag.
+        guard_active: whether the guard was feeding the detector.
+        slip_times_s: instants of ``slip`` events.
+        outcome: the run's outcome.
+    """
+
+    time_s: list[float] = field(default_factory=list)
+    force_n: list[float] = field(default_factory=list)
+    tcp_y_m: list[float] = field(default_factory=list)
+    slip_probability: list[float] = field(default_factory=list)
+    slip_flag: list[bool] = field(default_factory=list)
+    guard_active: list[bool] = field(default_factory=list)
+    slip_times_s: list[float] = field(default_factory=list)
+    outcome: str = ""
+
+
+def read_series(path: str | Path) -> RunSeries:
+    """The series of a run log written with the ``jsonl`` observer (or ``run --log``)."""
+    series = RunSeries()
+    board: dict[str, Any] = {"slip_probability": math.nan, "slip_flag": False,
+                             "slip_guard_active": False}
+    for record in read_log(path):
+        kind = record.get("type")
+        if kind == "end":
+            series.outcome = str(record.get("outcome", ""))
+        if kind != "tick":
+            continue
+        board.update({k: v for k, v in record.get("blackboard", {}).items() if k in board})
+        world = record.get("world")
+        if not world:
+            continue
+        series.time_s.append(float(world["time_s"]))
+        series.force_n.append(_number(world.get("load_cell_n")))
+        series.tcp_y_m.append(float(world["tcp_m"][1]))
+        series.slip_probability.append(_number(board["slip_probability"]))
+        series.slip_flag.append(bool(board["slip_flag"]))
+        series.guard_active.append(bool(board["slip_guard_active"]))
+        series.slip_times_s.extend(float(e["time_s"]) for e in record.get("events", [])
+                                   if e.get("kind") == "slip")
+    return series
+
+
+def _number(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def phases(series: RunSeries) -> list[tuple[str, float, float]]:
+    """``(name, start_s, end_s)`` of each phase (see the module docstring)."""
+    if not series.time_s:
+        return []
+    start, end = series.time_s[0], series.time_s[-1]
+    if not series.slip_times_s:
+        return [("Normal operation", start, end)]
+    declared = series.slip_times_s[0]
+    index = min(range(len(series.time_s)), key=lambda i: abs(series.time_s[i] - declared))
+    first_flag = index
+    while first_flag > 0 and series.slip_flag[first_flag - 1]:
+        first_flag -= 1
+    resumed = next((i for i in range(index + 1, len(series.time_s))
+                    if series.guard_active[i]), len(series.time_s) - 1)
+    t = series.time_s
+    return [("Normal operation", start, t[first_flag]),
+            ("Slip detection", t[first_flag], t[index]),
+            ("Corrective action", t[index], t[resumed]),
+            ("Task completion", t[resumed], end)]
+
+
+def plot_run(log: str | Path, out: str | Path, title: str | None = None) -> Path:
+    """Draw the Fig. 9 plot of a run log into ``out`` (PNG) and return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = read_series(log)
+    if not series.time_s:
+        raise ValueError(f"{log}: the log has no world telemetry to plot (a run without a "
+                         f"scene?)")
+    figure, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 6.5))
+    rows = ((series.force_n, "normal force (N)"),
+            ([1000 * y for y in series.tcp_y_m], "TCP y (mm)"),
+            ([float(f) for f in series.slip_flag], "slip flag"))
+    for axis, (values, label) in zip(axes, rows, strict=True):
+        for name, start, end in phases(series):
+            axis.axvspan(start, end, color=PHASE_COLORS[name], lw=0,
+                         label=name if axis is axes[0] else None)
+        axis.plot(series.time_s, values, color="black", lw=1)
+        axis.set_ylabel(label)
+    for t in series.slip_times_s:
+        for axis in axes:
+            axis.axvline(t, color="red", lw=0.8, ls="--")
+    axes[2].plot(series.time_s, [p if p == p else 0.0 for p in series.slip_probability],
+                 color="tab:orange", lw=0.8, label="slip probability")
+    axes[2].set_ylim(-0.05, 1.05)
+    axes[2].set_xlabel("simulated time (s)")
+    axes[0].legend(loc="upper left", fontsize=7, ncol=4)
+    axes[2].legend(loc="upper left", fontsize=7)
+    axes[0].set_title(title or f"{Path(log).name}: {series.outcome}")
+    figure.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=110)
+    plt.close(figure)
+    return out
