@@ -455,6 +455,10 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
     q.set_defaults(func=cmd_slip_report)
 
+    from .vision.cli import add_parser as add_vision_parser
+
+    add_vision_parser(sub)
+
     p = sub.add_parser("eval", help="run a seeded campaign of episodes and judge each one")
     p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
     p.add_argument("--episodes", type=_positive, default=10, metavar="N")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from bt_assembly.campaign import (
     EPISODES_FILE,
     Campaign,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from bt_assembly import hookimpl, load_registry, load_tree_text
 from bt_assembly.runner import Runner
 from bt_assembly.slip.detector import WindowDetector
@@ -132,6 +133,6 @@ def test_invalid_reading_is_a_sensor_fault_not_no_slip(guard_registry, bad):
 def test_unknown_aggregator_is_a_load_error(guard_registry):
     from bt_assembly.errors import TreeError
 
-    with pytest.raises(TreeError, match="slip_aggregator: unknown .*'votes'.*did you mean"):
+    with pytest.raises(TreeError, match=r"slip_aggregator: unknown .*'votes'.*did you mean"):
         load_tree_text("version: 1\nplugins:\n  slip_aggregator: votes\nroot: success\n",
                        guard_registry, file="t.yaml")

@@ -1,0 +1,69 @@
+# yaml-language-server: $schema=../bt-assembly.schema.json
+#
+# The paper's task (section IV), autonomously, in the simulated xArm-7 scene:
+# detect the blocks (YOLOv8-OBB on the wrist camera), pick the black block with a gentle grip,
+# mate it with the blue block (magnetic connectors), turn the assembly towards the heavy object
+# and push it. The gentle grip cannot hold the push: the block slips in the fingers, the slip
+# guard (the paper's LSTM on the 20 Hz fingertip normal force, its 7-of-10 vote) declares slip,
+# and the recovery branch releases, backs off 8 cm against the push, regrips with the firm
+# grip and finishes the push.
+#
+# Variants (same file with one choice changed): trees/assembly_no_guard.yaml (gentle grip,
+# no guard), trees/assembly_firm.yaml (firm grip throughout), trees/assembly_oracle.yaml (true
+# poses instead of vision) and trees/assembly_<detector>.yaml for each slip detector.
+version: 1
+name: assembly
+description: Detect, pick black gently, mate with blue, push; on slip release, back off, regrip firm, finish.
+tick_period_s: 0.05
+scene: {name: assembly, params: {randomize: true}}
+plugins:
+  vision: yolo_obb
+  slip_detector: lstm
+  slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
+
+subtrees:
+  push_heavy:
+    # the push and the guard tick side by side; the push's success ends the guard, the
+    # guard's slip declaration (FAILURE) preempts the push
+    parallel:
+      name: guarded_push
+      policy: success_on_one
+      children:
+        - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}
+        - slip_guard: {}
+
+  recover:
+    sequence:
+      name: corrective_action
+      memory: true
+      children:
+        - log: {message: "slip declared: release, back off 8 cm, regrip firm", level: warning}
+        - release: {}
+        - back_off: {distance_m: 0.08}
+        - regrip: {grip: firm}
+        - parallel:
+            name: finish_push
+            policy: success_on_one
+            children:
+              - push: {direction: [0, 1], distance_m: 0.12, speed_m_s: 0.03}
+              - slip_guard: {}
+
+root:
+  sequence:
+    name: assembly
+    memory: true
+    children:
+      - retry:
+          name: find_blocks
+          num_failures: 2
+          child:
+            detect_blocks: {required: [black, blue]}
+      - pick: {block: black, grip: gentle}
+      - mate: {target: blue}
+      - orient: {direction: [0, 1]}
+      - selector:
+          name: push_with_recovery
+          memory: true
+          children:
+            - subtree: push_heavy
+            - subtree: recover

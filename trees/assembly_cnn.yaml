@@ -1,0 +1,11 @@
+# trees/assembly.yaml with the cnn slip detector (its shipped weights) in the guard.
+version: 1
+name: assembly_cnn
+description: The assembly task with the cnn slip detector.
+scene: {name: assembly, params: {randomize: true}}
+plugins:
+  vision: yolo_obb
+  slip_detector: cnn
+  slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
+root:
+  include: assembly.yaml

@@ -1,0 +1,21 @@
+# Baseline for trees/assembly.yaml. The firm grip throughout, no guard (succeeds, at a higher grip force).
+version: 1
+name: assembly_firm
+description: The firm grip throughout, no guard (succeeds, at a higher grip force).
+scene: {name: assembly, params: {randomize: true}}
+plugins:
+  vision: yolo_obb
+root:
+  sequence:
+    name: assembly
+    memory: true
+    children:
+      - retry:
+          name: find_blocks
+          num_failures: 2
+          child:
+            detect_blocks: {required: [black, blue]}
+      - pick: {block: black, grip: firm}
+      - mate: {target: blue}
+      - orient: {direction: [0, 1]}
+      - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}

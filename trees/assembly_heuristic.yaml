@@ -1,0 +1,11 @@
+# trees/assembly.yaml with the heuristic slip detector (its shipped weights) in the guard.
+version: 1
+name: assembly_heuristic
+description: The assembly task with the heuristic slip detector.
+scene: {name: assembly, params: {randomize: true}}
+plugins:
+  vision: yolo_obb
+  slip_detector: heuristic
+  slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
+root:
+  include: assembly.yaml
