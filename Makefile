@@ -50,14 +50,20 @@ SLIP_DETECTORS := heuristic svm random_forest rnn cnn lstm
 slip-data: $(STAMP)
 	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
+	test -f data/task/manifest.json || \
+	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 30
 
-# the shipped default weights: Model 1 (force input, rel-motion(10)), trained on the rig
-# set's training split (split by condition), evaluated on the held-out split and the xarm set
+# the shipped weights, Model 1 (force input, rel-motion(10)): NAME.* trained on the rig set's
+# training split (split by condition; the plugins' default), NAME_task.* on 75 % of the task
+# set's episodes (what trees/assembly*.yaml choose); each evaluated on what it was not trained on
 slip-weights: slip-data
 	for d in $(SLIP_DETECTORS); do \
 	  suffix=pt; case $$d in heuristic|svm) suffix=json;; random_forest) suffix=npz;; esac; \
 	  $(BIN)/bt-assembly slip train --detector $$d --data data/rig --experimental data/xarm \
 	    --epochs 10 --seed 0 --out $(SLIP_WEIGHTS)/$$d.$$suffix || exit 1; \
+	  $(BIN)/bt-assembly slip train --detector $$d --train-on task --data data/task \
+	    --experimental data/xarm --epochs 20 --seed 0 --out $(SLIP_WEIGHTS)/$${d}_task.$$suffix \
+	    || exit 1; \
 	done
 
 slip-report: slip-data

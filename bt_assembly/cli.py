@@ -270,7 +270,18 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
     from .slip.datasets import ProgressBar, generate_rig_dataset
     from .slip.experimental import generate_experimental_dataset
 
-    progress = None if args.quiet else ProgressBar()
+    progress = None if args.quiet else ProgressBar(
+        unit="episodes" if args.kind == "task" else "cases")
+    if args.kind == "task":
+        from .slip.task_data import generate_task_dataset, load_task_dataset
+
+        seed = args.seed or 10000
+        generate_task_dataset(args.out, seed, args.episodes, workers=args.workers or
+                              (os.cpu_count() or 1), progress=progress)
+        kept = load_task_dataset(args.out).manifest["kept"]
+        print(f"{args.out}: {len(kept)} of {2 * args.episodes} episodes reached their push "
+              f"(seeds {seed}-{seed + args.episodes - 1}, gentle and firm)")
+        return 0
     if args.kind == "rig":
         summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
                                        forces=args.forces, frictions=args.frictions,
@@ -291,7 +302,8 @@ def cmd_slip_train(args: argparse.Namespace) -> int:
     factory = registry.get("slip_detectors", args.detector).factory
     meta = train_detector(factory, args.detector, data=args.data, out=args.out,
                           feature=args.input, tagging=args.tagging, split=args.split,
-                          epochs=args.epochs, seed=args.seed, experimental=args.experimental)
+                          epochs=args.epochs, seed=args.seed, experimental=args.experimental,
+                          train_on=args.train_on)
     for name, result in meta["metrics"].items():
         print(f"{args.detector} ({args.input}, {args.tagging}, split by {args.split}) on "
               f"{result['windows']} {name} windows: sensitivity "
@@ -415,15 +427,18 @@ def make_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("slip", help="slip datasets and detector training")
     slip = p.add_subparsers(dest="slip_command", required=True, metavar="ACTION")
     q = slip.add_parser("generate", help="generate a slip dataset")
-    q.add_argument("kind", choices=["rig", "xarm"],
+    q.add_argument("kind", choices=["rig", "xarm", "task"],
                    help="rig: the paper's 3000-case simulated grid; xarm: the 'experimental' "
-                   "set (100 slip instances on the xArm scene)")
+                   "set (100 slip instances on the xArm scene); task: the push phase of "
+                   "recorded gentle- and firm-grip task episodes")
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
     q.add_argument("--workers", type=_non_negative, default=0, metavar="K",
                    help="processes (default: every core)")
     q.add_argument("--forces", type=_non_negative, default=150, help="force steps (150)")
     q.add_argument("--frictions", type=_non_negative, default=20, help="friction steps (20)")
+    q.add_argument("--episodes", type=_positive, default=40,
+                   help="task: episodes per grip (40)")
     q.add_argument("--instances", type=_positive, default=100,
                    help="xarm: slip instances, a multiple of the 4 grip levels (100)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -439,6 +454,8 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--data", required=True, metavar="DIR")
     q.add_argument("--epochs", type=_non_negative, default=20)
     q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--train-on", choices=["rig", "task"], default="rig",
+                   help="what --data holds: a rig set (default) or a task set")
     q.add_argument("--experimental", metavar="DIR",
                    help="also evaluate on an xarm dataset (never trained on)")
     q.add_argument("--out", required=True, metavar="FILE",

@@ -8,6 +8,11 @@
 # and the recovery branch releases, backs off 8 cm against the push, regrips with the firm
 # grip and finishes the push.
 #
+# The guard's LSTM is the paper's network (force input, rel-motion(10) tags) trained on the
+# push phase of recorded task episodes (`weights: "shipped:task"`, bt-assembly slip generate
+# task); the rig-trained Model 1 (`weights: shipped`, the plugin's default) does not transfer
+# to the gripper's push (reports/slip/README.md says by how much).
+#
 # Variants (same file with one choice changed): trees/assembly_no_guard.yaml (gentle grip,
 # no guard), trees/assembly_firm.yaml (firm grip throughout), trees/assembly_oracle.yaml (true
 # poses instead of vision) and trees/assembly_<detector>.yaml for each slip detector.
@@ -18,7 +23,7 @@ tick_period_s: 0.05
 scene: {name: assembly, params: {randomize: true}}
 plugins:
   vision: yolo_obb
-  slip_detector: lstm
+  slip_detector: {name: lstm, params: {weights: "shipped:task"}}
   slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
 
 subtrees:

@@ -5,7 +5,7 @@ description: The assembly task with the cnn slip detector.
 scene: {name: assembly, params: {randomize: true}}
 plugins:
   vision: yolo_obb
-  slip_detector: cnn
+  slip_detector: {name: cnn, params: {weights: "shipped:task"}}
   slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
 root:
   include: assembly.yaml

@@ -6,7 +6,7 @@ description: The assembly task with oracle vision (true poses from the simulator
 scene: {name: assembly, params: {randomize: true}}
 plugins:
   vision: oracle
-  slip_detector: lstm
+  slip_detector: {name: lstm, params: {weights: "shipped:task"}}
   slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
 root:
   include: assembly.yaml

@@ -22,6 +22,15 @@ one the arm controller and the gripper write their servo commands; after each on
 latch or release, the held block's pad pairs switch between static and kinetic friction, and
 the load cell is sampled every 4 ms (250 Hz), its 20 Hz output kept for the slip detectors. A
 non-finite state or a MuJoCo instability warning raises :class:`SimulationError`.
+
+Fingertip sensing (why slip shows in the normal force, as on the slip rig):
+    - the load cell sits behind the left pad; shear at the pad face loads it through a lever,
+      so it reads ``N - kappa |F_t|`` (``load_cell_shear_coupling`` ``kappa`` = 0.25 by
+      default, the rig's ``d / L``): the reading falls while a stuck grasp takes up a push and
+      steps back when friction drops from static to kinetic at slip onset;
+    - a block's faces have a friction texture (``pad_texture_amplitude``): while a pad slides
+      along a face, the kinetic friction follows ``mu_k (1 + a p(x))`` at the pad's spot, and
+      through the coupling so does the reading. A stuck pad sits on one spot and shows none.
 """
 
 from __future__ import annotations
@@ -38,12 +47,13 @@ from ..errors import BtAssemblyError, UsageError
 from ..protocols import BlockPose, CameraFrame
 from ..resources import scenes_dir
 from ..tree.params import Param
-from .arm import HOME_Q, ArmController, ArmKinematics, Gripper
+from .arm import HOME_Q, TCP_SITE, ArmController, ArmKinematics, Gripper
 from .camera import CameraRig
 from .friction import BodySlipSpeed, StaticKineticFriction, pair_index
 from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
+from .rig import FrictionTexture
 
 BLOCKS = ("black", "blue", "red", "green")
 CAMERA_ALIASES = {"wrist": "wrist_cam"}
@@ -104,6 +114,10 @@ class AssemblyWorld:
         load_cell_noise_n: the load cell's noise standard deviation.
         load_cell_bandwidth_hz: the load cell's first-order bandwidth.
         load_cell_offset_n: the load cell's zero offset.
+        load_cell_shear_coupling: the fingertip's shear coupling ``kappa``: the load cell
+            reads ``N - kappa |F_t|`` (see the module docstring).
+        pad_texture_amplitude: RMS of the sliding friction's variation along a block's face
+            (:class:`~bt_assembly.sim.rig.FrictionTexture`, drawn per episode); 0: none.
         magnet_strength_n: tensile strength of a connector latch.
         scene_file: an MJCF file to load instead of ``scenes/assembly.xml`` (same names).
     """
@@ -121,6 +135,12 @@ class AssemblyWorld:
               minimum=1.0, maximum=124.0, blackboard=False),
         Param("load_cell_offset_n", "float", "Load-cell zero offset.", default=0.0,
               minimum=-5.0, maximum=5.0, blackboard=False),
+        Param("load_cell_shear_coupling", "float", "Fingertip shear read as normal force "
+              "(d/L, as the rig's lever).", default=0.25, minimum=0.0, maximum=1.0,
+              blackboard=False),
+        Param("pad_texture_amplitude", "float", "RMS relative variation of the sliding "
+              "friction along a block's face.", default=0.25, minimum=0.0, maximum=0.6,
+              blackboard=False),
         Param("magnet_strength_n", "float", "Tensile strength of a latch.", default=15.0,
               minimum=0.1, maximum=1000.0, blackboard=False),
         Param("scene_file", "str", "Another MJCF file with the same names.", default=None,
@@ -159,6 +179,10 @@ class AssemblyWorld:
         self._qpos_adr = {b: int(self.model.jnt_qposadr[self.model.body_jntadr[self._body[b]]])
                           for b in self._body}
         self._pad_geom_ids = np.array([self.model.geom(p).id for p in PADS])
+        self._load_cell_pad = self.model.geom(PADS[0]).id
+        self._tcp_site = self.model.site(TCP_SITE).id
+        self._force6 = np.zeros(6)
+        self._texture = FrictionTexture(0.0, 0)
         self._block_geoms = {self.model.geom(f"{b}_block").id: b for b in BLOCKS}
         self._pad_pairs = {(p, b): pair_index(self.model, p, f"{b}_block")
                            for p in PADS for b in BLOCKS}
@@ -208,6 +232,7 @@ class AssemblyWorld:
                 speed_fn=BodySlipSpeed(self.model, self.model.geom(pad).id,
                                        self._body[block]))
             for (pad, block), pair in self._pad_pairs.items()}
+        self._texture = FrictionTexture(self.params["pad_texture_amplitude"], seed)
         self.episode = episode
         self._steps = 0
         self.events = []
@@ -345,25 +370,51 @@ class AssemblyWorld:
 
     def _run_steps(self, count: int) -> None:
         model, data = self.model, self.data
-        active = [self._friction[(p, b)] for b in self.blocks_between_pads() for p in PADS]
+        held = sorted(self.blocks_between_pads())
+        active = [(self._friction[(p, b)], b) for b in held for p in PADS]
+        textured = self._texture.amplitude > 0
+        kappa = self.params["load_cell_shear_coupling"]
         for _ in range(count):
             self.arm.apply(data, data.time)
             self.gripper.apply(data, data.time)
             mujoco.mj_step(model, data)
             self._steps += 1
-            for friction in active:
+            for friction, block in active:
                 friction.update(model, data)
+                if textured and friction.sliding:
+                    self._apply_texture(friction, block)
             if self._steps % self._magnet_every == 0:
                 events = self.magnets.update(data)
                 if events:
                     self.events.extend(events)
             if self._steps % self._load_cell_every == 0:
                 force = self.gripper.load_cell_n(data)
+                if kappa and held:
+                    force -= kappa * self._left_pad_shear_n()
                 self.load_cell.sample(force, self._steps * model.opt.timestep)
                 if self.load_cell.new_output:
                     self.load_cell_samples.append((self.load_cell.output_t_s,
                                                    self.load_cell.output_n))
         self._check_stable()
+
+    def _apply_texture(self, friction: StaticKineticFriction, block: str) -> None:
+        """Sliding friction at the pad's spot on the block's face (the friction texture)."""
+        body = self._body[block]
+        axis = self.data.xmat[body].reshape(3, 3)[:, 0]
+        along = float(axis @ (self.data.xpos[body] - self.data.site_xpos[self._tcp_site]))
+        mu = friction.mu_kinetic * self._texture.factor(along)
+        row = self.model.pair_friction[friction.pair]
+        row[0] = mu
+        row[1] = mu
+
+    def _left_pad_shear_n(self) -> float:
+        """Magnitude of the tangential contact force on the load-cell (left) pad, in N."""
+        data, total = self.data, 0.0
+        geoms = data.contact.geom[: data.ncon]
+        for c in np.flatnonzero((geoms == self._load_cell_pad).any(axis=1)):
+            mujoco.mj_contactForce(self.model, data, int(c), self._force6)
+            total += math.hypot(self._force6[1], self._force6[2])
+        return total
 
     def _check_stable(self) -> None:
         warnings = {

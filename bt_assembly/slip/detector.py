@@ -46,12 +46,17 @@ def shipped_weights_dir() -> Path:
 def resolve_weights(weights: str | Path | None, name: str, suffix: str) -> str | Path | None:
     """``weights`` with :data:`SHIPPED` replaced by the shipped file of detector ``name``.
 
+    ``shipped`` names ``weights/NAME.SUFFIX`` (Model 1 on the rig set); ``shipped:VARIANT``
+    names ``weights/NAME_VARIANT.SUFFIX`` (``shipped:task``: trained on the task set).
+
     Raises:
-        WeightsError: ``shipped`` was asked for but no shipped weights exist for ``name``.
+        WeightsError: shipped weights were asked for but none exist for ``name``.
     """
-    if weights != SHIPPED:
+    if not (isinstance(weights, str) and (weights == SHIPPED or
+                                           weights.startswith(SHIPPED + ":"))):
         return weights
-    path = shipped_weights_dir() / f"{name}{suffix}"
+    variant = weights.partition(":")[2]
+    path = shipped_weights_dir() / f"{name}{'_' + variant if variant else ''}{suffix}"
     if not path.is_file():
         raise WeightsError(f"{path}: no shipped weights for the {name} detector (make "
                            f"slip-weights trains them)")

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .datasets import RigDataset
-from .labels import incipient_labels, relative_motion_labels
+from .labels import REL_SPEED_THRESHOLD_M_S, incipient_labels, relative_motion_labels
 from .metrics import ConfusionMatrix
 from .windows import TAG_MIN_FLAGS, sliding_windows, tag_windows
 
@@ -46,7 +46,11 @@ class Windowed:
 
 def windowed(dataset: RigDataset, cases: np.ndarray, tagging: str = "rel_motion_10",
              window: int = 20) -> Windowed:
-    """Windows and tags of ``cases`` (dataset row indices)."""
+    """Windows and tags of ``cases`` (dataset row indices).
+
+    Relative-motion labels use the dataset's ``slip_speed_m_s`` when it has one (the task set's
+    5 mm/s), else :data:`~bt_assembly.slip.labels.REL_SPEED_THRESHOLD_M_S`.
+    """
     if tagging not in TAGGINGS:
         raise ValueError(f"unknown tagging {tagging!r}; known: {', '.join(TAGGINGS)}")
     windows, tags, owners = [], [], []
@@ -55,7 +59,8 @@ def windowed(dataset: RigDataset, cases: np.ndarray, tagging: str = "rel_motion_
         if tagging == "incipient_2":
             labels = incipient_labels(dataset.t_20hz_s[row], float(dataset.onset_s[row]))
         else:
-            labels = relative_motion_labels(dataset.rel_speed_20hz_m_s[row])
+            threshold = getattr(dataset, "slip_speed_m_s", REL_SPEED_THRESHOLD_M_S)
+            labels = relative_motion_labels(dataset.rel_speed_20hz_m_s[row], threshold)
         w = sliding_windows(force, window, copy=True)
         windows.append(w)
         tags.append(tag_windows(labels, window, tagging).astype(np.int8))
@@ -104,13 +109,16 @@ def metadata_path(weights: str | Path) -> Path:
 def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path,
                    feature: str = "force", tagging: str = "rel_motion_10",
                    split: str = "condition", epochs: int = 20, seed: int = 0,
-                   experimental: str | Path | None = None) -> dict[str, Any]:
-    """Train one detector on a rig dataset, save it, and write its metadata beside it.
+                   experimental: str | Path | None = None,
+                   train_on: str = "rig") -> dict[str, Any]:
+    """Train one detector on a dataset, save it, and write its metadata beside it.
 
     The detector is built by ``factory`` with only the training options its constructor takes
     (``feature``, ``epochs``, ``seed``) and no weights, trained on the training split's
     windows, and evaluated on the held-out split (and on ``experimental``, an xarm dataset
-    that is never trained on).
+    that is never trained on). ``train_on``: ``"rig"`` (``data`` is a rig set; ``split`` by
+    condition or case) or ``"task"`` (``data`` is a task set,
+    :mod:`~bt_assembly.slip.task_data`; a seeded 75/25 split by episode).
 
     Returns:
         The metadata written to :func:`metadata_path` (``out``): ``detector``, ``feature``,
@@ -120,11 +128,18 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     """
     from .datasets import load_rig_dataset
 
-    dataset = load_rig_dataset(data)
-    if split == "case":
-        train_cases, test_cases = split_by_case(len(dataset), seed)
+    if train_on == "task":
+        from .task_data import load_task_dataset
+
+        dataset: Any = load_task_dataset(data)
+        split = "episode"
+        train_cases, test_cases = split_by_case(len(dataset), seed, train_fraction=0.75)
     else:
-        train_cases, test_cases = split_by_condition(dataset)
+        dataset = load_rig_dataset(data)
+        if split == "case":
+            train_cases, test_cases = split_by_case(len(dataset), seed)
+        else:
+            train_cases, test_cases = split_by_condition(dataset)
     train = windowed(dataset, train_cases, tagging)
     wanted: dict[str, Any] = {"feature": feature, "epochs": epochs, "seed": seed,
                               "weights": None}
@@ -136,8 +151,8 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     detector.fit(train.windows, train.tags)
     wall_s = time.perf_counter() - started
     detector.save(out)
-    sources = {"rig": dataset}
-    metrics = {f"held-out rig (split by {split})":
+    sources = {train_on: dataset}
+    metrics = {f"held-out {train_on} (split by {split})":
                evaluate(detector, windowed(dataset, test_cases, tagging))}
     if experimental is not None:
         from .experimental import load_experimental_dataset
@@ -147,7 +162,8 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
         metrics["experimental"] = evaluate(detector, windowed(xarm, np.arange(len(xarm)),
                                                               tagging))
     meta = {
-        "detector": name, "feature": feature, "tagging": tagging, "split": split,
+        "detector": name, "trained_on": train_on, "feature": feature, "tagging": tagging,
+        "split": split,
         "epochs": epochs, "seed": seed,
         "data": {key: {"folder": str(ds.directory), "seed": ds.seed,
                        "fingerprint": ds.manifest.get("fingerprint")}

@@ -1,0 +1,176 @@
+"""The "task" slip set: the fingertip force during the push of recorded task episodes.
+
+The rig teaches what slip looks like on a lever press; the guard runs on a gripper pushing a
+heavy object. :func:`generate_task_dataset` records what the guard would see there: it runs
+the built-in baselines ``assembly_no_guard`` (gentle grip: the block slips in the fingers) and
+``assembly_firm`` (firm grip: it holds) for ``episodes`` seeds each, starting at ``seed``
+(use seeds the campaigns do not use: the default 10000), and keeps, for every episode that
+reached its push, the 20 Hz load-cell stream from the push's start to its end (exactly the
+samples a ``slip_guard`` beside the push is fed), with the held block's speed in the fingers
+(ground truth) at each sample. It plays the role of the paper's recordings on the real robot
+(its Table II "trained on experimental data"); the report keeps rig-trained and task-trained
+models apart.
+
+Labels: relative-motion slip when the block moves in the fingers faster than
+:data:`TASK_SLIP_SPEED_M_S` (5 mm/s: a settled grasp creeps at 1-2.5 mm/s in MuJoCo's soft
+contact, a slipping one at 20-40 mm/s), so :func:`~bt_assembly.slip.training.windowed` works
+on it as on the rig set.
+
+Folder layout (format ``bt-assembly-task-slip/1``): ``manifest.json`` (format, seed, episodes,
+trees with their SHA-256, per-episode ``seed``, ``grip``, ``samples``, ``slip_samples``) and
+``traces.npz`` (``t_<i>``, ``force_<i>``, ``speed_<i>`` per kept episode ``i``; no object
+arrays).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UsageError
+
+FORMAT = "bt-assembly-task-slip/1"
+#: Relative speed of the block in the fingers above which a sample is slip, in m/s.
+TASK_SLIP_SPEED_M_S = 0.005
+#: The baselines recorded: grip name -> built-in tree.
+TREES = {"gentle": "assembly_no_guard", "firm": "assembly_firm"}
+
+
+def record_push(tree: str, seed: int) -> dict[str, Any] | None:
+    """Run one episode of ``tree`` and return its push-phase stream, or None if it never
+    pushed (a failed detection or mate)."""
+    from ..plugins import load_registry
+    from ..resources import resolve_tree
+    from ..runner import Runner
+    from ..tree.loader import load_tree
+
+    registry = load_registry("builtin")
+    runner = Runner(load_tree(resolve_tree(tree), registry), registry, seed=seed,
+                    record_blackboard=False)
+    runner.start()
+    world = runner.context.world
+    period = runner.context.clock.period_s
+    times: list[float] = []
+    force: list[float] = []
+    speed: list[float] = []
+    pushing, previous = False, None
+    try:
+        for _ in range(4000):
+            record = runner.tick()
+            for path, status in record["changed"].items():
+                if path.rsplit("/", 1)[-1] == "push":
+                    pushing = status == "RUNNING"
+            held = "black" in world.blocks_between_pads()
+            here = np.asarray(world.block_in_tcp("black"))
+            moved = float(np.linalg.norm(here - previous)) / period \
+                if held and previous is not None else 0.0
+            previous = here if held else None
+            reading = float(world.load_cell_n())
+            if pushing and math.isfinite(reading):
+                times.append(float(world.time_s))
+                force.append(reading)
+                speed.append(moved)
+            if record["status"] in ("SUCCESS", "FAILURE"):
+                break
+    finally:
+        runner.close()
+    if len(force) < 20:
+        return None
+    return {"t": np.asarray(times), "force": np.asarray(force, dtype=np.float32),
+            "speed": np.asarray(speed, dtype=np.float32)}
+
+
+def _job(job: tuple[str, str, int]) -> tuple[str, int, dict[str, Any] | None]:
+    grip, tree, seed = job
+    return grip, seed, record_push(tree, seed)
+
+
+def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int = 40,
+                          workers: int = 2,
+                          progress: Callable[[int, int], None] | None = None) -> Path:
+    """Record ``episodes`` seeds of each baseline into ``out_dir`` (module docstring)."""
+    from ..resources import resolve_tree
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(grip, tree, seed + i) for i in range(episodes) for grip, tree in TREES.items()]
+    results = []
+    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+        for done, result in enumerate(pool.map(_job, jobs), start=1):
+            results.append(result)
+            if progress:
+                progress(done, len(jobs))
+    arrays: dict[str, np.ndarray] = {}
+    kept = []
+    for grip, episode_seed, trace in results:
+        if trace is None:
+            continue
+        i = len(kept)
+        arrays.update({f"t_{i}": trace["t"], f"force_{i}": trace["force"],
+                       f"speed_{i}": trace["speed"]})
+        kept.append({"seed": episode_seed, "grip": grip, "samples": len(trace["force"]),
+                     "slip_samples": int((trace["speed"] > TASK_SLIP_SPEED_M_S).sum())})
+    np.savez_compressed(out / "traces.npz", **arrays)
+    trees = {grip: {"tree": name, "sha256": hashlib.sha256(
+        resolve_tree(name).read_bytes()).hexdigest()} for grip, name in TREES.items()}
+    manifest = {"format": FORMAT, "seed": seed, "episodes": episodes, "trees": trees,
+                "slip_speed_m_s": TASK_SLIP_SPEED_M_S, "kept": kept}
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n",
+                                       encoding="utf-8")
+    return out
+
+
+@dataclass
+class TaskDataset:
+    """A loaded task set, with the attributes :func:`~bt_assembly.slip.training.windowed`
+    reads (ragged: one array per episode)."""
+
+    directory: Path
+    manifest: dict[str, Any]
+    t_20hz_s: list[np.ndarray] = field(repr=False)
+    force_20hz_n: list[np.ndarray] = field(repr=False)
+    rel_speed_20hz_m_s: list[np.ndarray] = field(repr=False)
+    onset_s: np.ndarray = field(repr=False)
+    slip_speed_m_s: float = TASK_SLIP_SPEED_M_S
+
+    def __len__(self) -> int:
+        return len(self.force_20hz_n)
+
+    @property
+    def seed(self) -> int:
+        return int(self.manifest["seed"])
+
+
+def load_task_dataset(directory: str | Path) -> TaskDataset:
+    """Read a folder written by :func:`generate_task_dataset`.
+
+    Raises:
+        UsageError: the folder holds no task set, or it is of another format or incomplete.
+    """
+    directory = Path(directory)
+    try:
+        manifest = json.loads((directory / "manifest.json").read_text(encoding="utf-8"))
+        traces = np.load(directory / "traces.npz", allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise UsageError(f"{directory}: not a task slip set ({error})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise UsageError(f"{directory}: not a task slip set of format {FORMAT}")
+    n = len(manifest["kept"])
+    try:
+        t = [traces[f"t_{i}"] for i in range(n)]
+        force = [traces[f"force_{i}"] for i in range(n)]
+        speed = [traces[f"speed_{i}"] for i in range(n)]
+    except KeyError as error:
+        raise UsageError(f"{directory}/traces.npz: incomplete ({error})") from None
+    threshold = float(manifest.get("slip_speed_m_s", TASK_SLIP_SPEED_M_S))
+    onset = np.array([ti[np.argmax(s > threshold)] if (s > threshold).any() else np.nan
+                      for ti, s in zip(t, speed, strict=True)])
+    return TaskDataset(directory, manifest, t, force, speed, onset, threshold)
