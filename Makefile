@@ -12,8 +12,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# the paper's task, autonomously: the tick-by-tick tree, the detected blocks, the slip, the
+# corrective action and the outcome; the run log and the Fig. 9 plot land in runs/demo/
 demo: $(STAMP)
-	$(BIN)/bt-assembly run trees/demo.yaml
+	$(BIN)/bt-assembly run trees/assembly.yaml --seed 1 --log runs/demo/assembly.jsonl \
+	  --plot runs/demo/fig9.png
 
 test: $(STAMP)
 	$(BIN)/ruff check .

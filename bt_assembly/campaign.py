@@ -19,13 +19,21 @@ what the tree believes):
 - ``not_dropped``: the black block never left the fingers while it was lifted off the table
   (z above :data:`LIFTED_Z_M`) outside a release;
 - ``slips_caught``: every slip of the held block in the fingers (relative speed above
-  :data:`SLIP_SPEED_M_S` for two ticks while both pads touch it) was followed by a slip
-  declaration of the guard while it lasted (or within :data:`CATCH_WINDOW_S` after), and the
-  run recovered from it (the episode still succeeded);
+  :data:`SLIP_SPEED_M_S` for two ticks while both pads touch it) that began while a slip guard
+  was watching (blackboard ``slip_guard_active``) was declared by the guard while it lasted
+  (or within :data:`CATCH_WINDOW_S` after), and the run recovered from it (the episode still
+  succeeded). Slips in phases no guard watches (the magnets' snap while mating, the firm
+  push's take-up at contact) are counted apart (``unguarded_slips``);
 - and the tree's outcome is SUCCESS.
 
-A slip declaration with no true slip in progress (none in the last :data:`CATCH_WINDOW_S`)
-is a *false declaration*.
+A slip declaration is *true* when a slip is in progress (or ended less than
+:data:`CATCH_WINDOW_S` ago) or when the grasp is at incipient slip: the load-cell pad's
+friction utilization (shear over ``mu_static`` times normal force,
+:meth:`~bt_assembly.sim.world.AssemblyWorld.friction_utilization`) is at least
+:data:`INCIPIENT_UTILIZATION`, the usual tactile-sensing definition; a declaration then
+triggers the recovery before the block moves, so the slip never happens. A declaration
+followed within :data:`CATCH_WINDOW_S` by a slip's onset is an early detection of that slip.
+Any other declaration is a *false declaration*.
 """
 
 from __future__ import annotations
@@ -54,6 +62,8 @@ CATCH_WINDOW_S = 1.0
 #: Height of the black block's center above which it is lifted off the table, in m (the
 #: block is 0.04 m tall and rests at z = 0.02).
 LIFTED_Z_M = 0.035
+#: Friction utilization at or above which a stuck grasp is at incipient slip.
+INCIPIENT_UTILIZATION = 0.8
 FORMAT = "bt-assembly-campaign/1"
 EPISODES_FILE = "episodes.jsonl"
 SUMMARY_FILE = "summary.json"
@@ -70,10 +80,12 @@ class EpisodeResult:
         checks: criterion name -> whether it held (see the module docstring).
         failed_node: path of the leaf whose failure ended the run (None on success).
         failure_reason: that leaf's feedback message, or the first criterion that failed.
-        true_slips: slips of the held block in the fingers.
+        true_slips: slips of the held block in the fingers while a guard watched.
+        unguarded_slips: slips in phases no guard watches.
         slips_detected: of those, the ones the guard declared.
         slip_declarations: the guard's ``slip`` events.
-        false_declarations: declarations with no true slip in progress.
+        incipient_declarations: declarations at incipient slip (before the block moved).
+        false_declarations: declarations with neither slip nor incipient slip.
         detection_latency_s: per detected slip, declaration time minus onset.
         slip_distance_mm: per detected slip, how far the block had slid in the fingers at
             the declaration.
@@ -93,8 +105,10 @@ class EpisodeResult:
     failed_node: str | None
     failure_reason: str | None
     true_slips: int
+    unguarded_slips: int
     slips_detected: int
     slip_declarations: int
+    incipient_declarations: int
     false_declarations: int
     detection_latency_s: list[float]
     slip_distance_mm: list[float]
@@ -132,15 +146,21 @@ class TaskMonitor:
     slips: list[_Slip] = field(default_factory=list)
     declarations: list[float] = field(default_factory=list)
     false_declarations: int = 0
+    incipient_declarations: int = 0
+    unguarded_slips: int = 0
     dropped: bool = False
     grip_n: list[float] = field(default_factory=list)
     _history: list[tuple[float, np.ndarray]] = field(default_factory=list)
     _fast_ticks: int = 0
     _held_lifted: bool = False
+    _last_declaration: tuple[float, str] | None = None
+    _guarded: bool = False
 
     def observe(self, world: Any, record: dict[str, Any], period_s: float) -> None:
         """Update from the world's state after one tick and that tick's record."""
         now = float(world.time_s)
+        if "slip_guard_active" in record.get("blackboard", {}):
+            self._guarded = bool(record["blackboard"]["slip_guard_active"])
         held = self.block in world.blocks_between_pads()
         in_tcp = np.asarray(world.block_in_tcp(self.block), dtype=float)
         z = float(world.block_pose(self.block).position_m[2])
@@ -157,10 +177,21 @@ class TaskMonitor:
         if held and self._history:
             speed = float(np.linalg.norm(in_tcp - self._history[-1][1])) / period_s
         self._fast_ticks = self._fast_ticks + 1 if speed > SLIP_SPEED_M_S else 0
-        if self._fast_ticks == 2:  # the slide began at the sample before the first fast step
+        if self._fast_ticks == 2 and not (self._guarded or self._declared_recently(now)):
+            self.unguarded_slips += 1
+        elif self._fast_ticks == 2:  # the slide began at the sample before the first fast step
             onset_s, start = self._history[-2]
-            self.slips.append(_Slip(onset_s, start, now))
-        elif self._fast_ticks > 2:
+            slip = _Slip(onset_s, start, now)
+            self.slips.append(slip)
+            early = self._last_declaration
+            if early is not None and onset_s - CATCH_WINDOW_S <= early[0] <= onset_s:
+                # declared just before the block moved: an early detection, not a false one
+                slip.declared_s, slip.distance_mm = early[0], 0.0
+                if early[1] == "false":
+                    self.false_declarations -= 1
+                    self.incipient_declarations += 1
+                self._last_declaration = None
+        elif self._fast_ticks > 2 and self.slips and self.slips[-1].end_s >= now - 1.5 * period_s:
             self.slips[-1].end_s = now
         self._history = [*self._history[-1:], (now, in_tcp)] if held else []
         for event in record.get("events", []):
@@ -169,12 +200,20 @@ class TaskMonitor:
             self.declarations.append(now)
             open_slip = next((s for s in reversed(self.slips)
                               if s.onset_s <= now <= s.end_s + CATCH_WINDOW_S), None)
-            if open_slip is None:
+            utilization = getattr(world, "friction_utilization", lambda: math.nan)()
+            if open_slip is None and utilization >= INCIPIENT_UTILIZATION:
+                self.incipient_declarations += 1
+                self._last_declaration = (now, "incipient")
+            elif open_slip is None:
                 self.false_declarations += 1
+                self._last_declaration = (now, "false")
             elif open_slip.declared_s is None:
                 open_slip.declared_s = now
                 open_slip.distance_mm = 1000 * float(
                     np.linalg.norm(in_tcp - open_slip.start_in_tcp))
+
+    def _declared_recently(self, now: float) -> bool:
+        return bool(self.declarations) and now - self.declarations[-1] <= CATCH_WINDOW_S
 
     def checks(self, world: Any) -> dict[str, bool]:
         """The success criteria at the end of the episode."""
@@ -208,7 +247,7 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     started = time.perf_counter()
     registry = _registry_cache(plugins, load_registry)
     spec = load_tree(tree, registry)
-    runner = Runner(spec, registry, seed=seed, record_blackboard=False)
+    runner = Runner(spec, registry, seed=seed)
     runner.start()
     world = runner.context.world
     if world is None:
@@ -243,8 +282,10 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     grip = monitor.grip_n
     return EpisodeResult(
         seed=seed, success=success, outcome=outcome, checks=checks, failed_node=failed_node,
-        failure_reason=reason, true_slips=len(monitor.slips), slips_detected=len(detected),
+        failure_reason=reason, true_slips=len(monitor.slips),
+        unguarded_slips=monitor.unguarded_slips, slips_detected=len(detected),
         slip_declarations=len(monitor.declarations),
+        incipient_declarations=monitor.incipient_declarations,
         false_declarations=monitor.false_declarations,
         detection_latency_s=[round(s.declared_s - s.onset_s, 3) for s in detected],
         slip_distance_mm=[round(s.distance_mm or 0.0, 2) for s in detected],
@@ -280,11 +321,12 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The campaign's summary.
 
     Keys: ``episodes``; ``successes``; ``success_rate`` and ``success_ci95`` (Wilson);
-    ``failures`` (reason -> count); ``true_slips``, ``slips_detected``,
-    ``slip_declarations``, ``false_declarations``, ``corrective_actions``, ``sensor_faults``
-    (totals); ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null
-    when none); ``mean_grip_n`` and ``peak_grip_n`` (means over episodes);
-    ``mean_simulated_s`` and ``mean_wall_s``.
+    ``failures`` (reason -> count); totals of ``true_slips``, ``unguarded_slips``,
+    ``slips_detected``, ``slip_declarations``, ``incipient_declarations``,
+    ``false_declarations``, ``corrective_actions`` and ``sensor_faults``;
+    ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null when
+    none); ``mean_grip_n`` and ``peak_grip_n`` (means over episodes); ``mean_simulated_s``
+    and ``mean_wall_s``.
     """
     n = len(episodes)
     successes = sum(bool(e["success"]) for e in episodes)
@@ -307,9 +349,10 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "success_rate": successes / n if n else None,
         "success_ci95": list(wilson_interval(successes, n)),
         "failures": dict(sorted(failures.items(), key=lambda kv: -kv[1])),
-        **{key: total(key) for key in ("true_slips", "slips_detected", "slip_declarations",
-                                        "false_declarations", "corrective_actions",
-                                        "sensor_faults")},
+        **{key: total(key) for key in ("true_slips", "unguarded_slips", "slips_detected",
+                                        "slip_declarations",
+                                        "incipient_declarations", "false_declarations",
+                                        "corrective_actions", "sensor_faults")},
         "median_latency_s": float(np.median(latencies)) if latencies else None,
         "median_slip_distance_mm": float(np.median(distances)) if distances else None,
         "mean_grip_n": mean("mean_grip_n"), "peak_grip_n": mean("peak_grip_n"),

@@ -305,7 +305,7 @@ def cmd_slip_train(args: argparse.Namespace) -> int:
                           epochs=args.epochs, seed=args.seed, experimental=args.experimental,
                           train_on=args.train_on)
     for name, result in meta["metrics"].items():
-        print(f"{args.detector} ({args.input}, {args.tagging}, split by {args.split}) on "
+        print(f"{args.detector} ({args.input}, {args.tagging}, split by {meta['split']}) on "
               f"{result['windows']} {name} windows: sensitivity "
               f"{100 * result['sensitivity']:.1f} % (95 % CI "
               f"{100 * result['sensitivity_ci95'][0]:.1f}-"

@@ -64,11 +64,12 @@ class FakeWorld:
         return 0.05
 
 
-def observe(monitor, world, ticks, slip_at=()):
+def observe(monitor, world, ticks, slip_at=(), guarded=True):
     for tick in range(ticks):
         world.tick, world.time_s = tick, tick * 0.05
         events = [{"kind": "slip"}] if tick in slip_at else []
-        monitor.observe(world, {"changed": {}, "events": events}, 0.05)
+        board = {"slip_guard_active": guarded} if tick == 0 else {}
+        monitor.observe(world, {"changed": {}, "events": events, "blackboard": board}, 0.05)
 
 
 def test_a_declared_slip_is_caught_with_its_latency_and_distance():
@@ -86,13 +87,43 @@ def test_an_undeclared_slip_fails_and_a_declaration_without_slip_is_false():
     monitor, world = TaskMonitor(), FakeWorld()
     observe(monitor, world, 3, slip_at={1})
     assert monitor.false_declarations == 1
+    monitor, world = TaskMonitor(), FakeWorld()
     observe(monitor, world, 14)
     assert not monitor.checks(world)["slips_caught"]
 
 
+def test_a_slip_no_guard_watches_is_counted_apart():
+    monitor, world = TaskMonitor(), FakeWorld()
+    observe(monitor, world, 14, guarded=False)
+    assert monitor.slips == [] and monitor.unguarded_slips == 1
+    assert monitor.checks(world)["slips_caught"]
+
+
+def test_a_declaration_just_before_the_block_moves_is_an_early_detection():
+    monitor, world = TaskMonitor(), FakeWorld()
+    observe(monitor, world, 14, slip_at={3})  # onset at tick 5
+    assert monitor.false_declarations == 0 and monitor.incipient_declarations == 1
+    assert monitor.checks(world)["slips_caught"]
+
+
+def test_a_declaration_at_high_friction_utilization_is_incipient():
+    class Loaded(FakeWorld):
+        def friction_utilization(self):
+            return 0.9
+
+        def block_in_tcp(self, block):
+            return (0.0, 0.0, 0.0)
+
+    monitor, world = TaskMonitor(), Loaded()
+    observe(monitor, world, 10, slip_at={4})
+    assert (monitor.false_declarations, monitor.incipient_declarations) == (0, 1)
+
+
 def test_summary_counts_and_reasons():
     base = {"success": True, "failed_node": None, "failure_reason": None, "true_slips": 1,
-            "slips_detected": 1, "slip_declarations": 1, "false_declarations": 0,
+            "unguarded_slips": 0,
+            "slips_detected": 1, "slip_declarations": 1, "incipient_declarations": 0,
+            "false_declarations": 0,
             "detection_latency_s": [0.3], "slip_distance_mm": [4.0], "corrective_actions": 1,
             "sensor_faults": 0, "peak_grip_n": 12.0, "mean_grip_n": 6.0, "simulated_s": 40.0,
             "wall_s": 4.0}

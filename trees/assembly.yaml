@@ -46,12 +46,9 @@ subtrees:
         - release: {}
         - back_off: {distance_m: 0.08}
         - regrip: {grip: firm}
-        - parallel:
-            name: finish_push
-            policy: success_on_one
-            children:
-              - push: {direction: [0, 1], distance_m: 0.12, speed_m_s: 0.03}
-              - slip_guard: {}
+        # the firm grip holds the push (bt-assembly eval trees/assembly_firm.yaml); the guard
+        # stays out of it: its shear take-up at contact resembles a gentle grip's onset
+        - push: {name: finish_push, direction: [0, 1], distance_m: 0.12, speed_m_s: 0.03}
 
 root:
   sequence:

@@ -180,11 +180,12 @@ class Pick(_Grasping):
 
 
 class Release(TaskBehaviour):
-    """Open the gripper, wait for the jaws to settle and check that the pads are clear.
+    """Open the gripper, wait for the jaws to settle and check that the jaws hold nothing.
 
     - RUNNING while opening.
-    - SUCCESS when no block touches a pad (checked on the world).
-    - FAILURE when a block still touches a pad after ``settle_s``.
+    - SUCCESS when no block touches both pads (checked on the world; a neighbouring block
+      that the push left against the outside of a jaw does not count).
+    - FAILURE when a block is still held between the pads after ``settle_s``.
 
     ``grasp_settled`` turns False as soon as the jaws start opening; ``grip_level`` becomes
     ``open``.
@@ -210,11 +211,11 @@ class Release(TaskBehaviour):
         opening = self.param("opening_m")
         yield Gripper(world.gripper.max_opening_m if opening is None else opening,
                       settle_s=self.param("settle_s"), label="open the gripper")
-        touching = world.blocks_between_pads()
-        if touching:
-            raise StepFailed(f"the pads still touch {', '.join(sorted(touching))} after "
-                             "opening", blocks=sorted(touching))
-        self.feedback_message = "released; pads clear"
+        held = world.blocks_gripped()
+        if held:
+            raise StepFailed(f"the jaws still hold {', '.join(sorted(held))} after opening",
+                             blocks=sorted(held))
+        self.feedback_message = "released; jaws clear"
 
 
 class Regrip(_Grasping):

@@ -30,6 +30,10 @@ class LayoutConfig:
         block_width_m: the block's short side.
         clearance_m: minimum gap between any two footprints (finger room).
         keep_out: rectangles (cx, cy, half length, half width, yaw) blocks must stay clear of.
+        corridor_block: a block that must keep a free mating corridor in front of at least one
+            of its ends (None: no such rule).
+        corridor_m: the corridor's length along the block's axis and its width: room for the
+            held block's approach and final slide onto the connector.
         max_attempts: whole-layout attempts before giving up (each block gets 200 tries per
             attempt; a layout that paints itself into a corner starts again).
     """
@@ -40,6 +44,8 @@ class LayoutConfig:
     block_width_m: float = 0.04
     clearance_m: float = 0.035
     keep_out: tuple[Rectangle, ...] = ()
+    corridor_block: str | None = "blue"
+    corridor_m: tuple[float, float] = (0.2, 0.05)
     max_attempts: int = 200
 
 
@@ -113,7 +119,27 @@ def _try_layout(names: list[str], rng: np.random.Generator, config: LayoutConfig
                 break
         else:
             return None
+    if not _has_corridor(placed, config):
+        return None
     return placed
+
+
+def _has_corridor(placed: list[BlockPlacement], config: LayoutConfig) -> bool:
+    """Whether ``corridor_block`` has a free corridor in front of one of its ends."""
+    target = next((p for p in placed if p.name == config.corridor_block), None)
+    if target is None:
+        return True
+    length, width = config.corridor_m
+    others = [p.rectangle(config.block_length_m, config.block_width_m)
+              for p in placed if p is not target] + list(config.keep_out)
+    axis = (math.cos(target.yaw_rad), math.sin(target.yaw_rad))
+    reach = config.block_length_m / 2 + length / 2
+    for sign in (1.0, -1.0):
+        corridor = (target.x_m + sign * reach * axis[0], target.y_m + sign * reach * axis[1],
+                    length / 2, width / 2, target.yaw_rad)
+        if all(rectangles_gap(corridor, other) > 0 for other in others):
+            return True
+    return False
 
 
 def _inside(rect: Rectangle, config: LayoutConfig) -> bool:

@@ -179,6 +179,7 @@ class AssemblyWorld:
         self._qpos_adr = {b: int(self.model.jnt_qposadr[self.model.body_jntadr[self._body[b]]])
                           for b in self._body}
         self._pad_geom_ids = np.array([self.model.geom(p).id for p in PADS])
+        self._pad_geom_set = {int(g) for g in self._pad_geom_ids}
         self._load_cell_pad = self.model.geom(PADS[0]).id
         self._tcp_site = self.model.site(TCP_SITE).id
         self._force6 = np.zeros(6)
@@ -299,6 +300,15 @@ class AssemblyWorld:
                 "gripper_opening_m": round(self.gripper.opening_m(self.data), 5),
                 "heavy_displacement_m": round(self.heavy_displacement_m(), 5)}
 
+    def friction_utilization(self) -> float:
+        """How close the load-cell pad is to sliding: its shear over ``mu_static`` times its
+        normal force (0: no shear; 1: at the static limit; NaN: no contact). Ground truth for
+        incipient slip (:mod:`bt_assembly.campaign`)."""
+        normal = self.gripper.load_cell_n(self.data)
+        if not normal > 1e-6 or self.episode is None:
+            return math.nan
+        return self._left_pad_shear_n() / (self.episode.pad_mu_static * normal)
+
     def load_cell_n(self) -> float:
         """The latest 20 Hz load-cell reading (N); NaN before the first one."""
         return self.load_cell.output_n
@@ -351,6 +361,16 @@ class AssemblyWorld:
         touching_pad = np.isin(geoms, self._pad_geom_ids).any(axis=1)
         return {self._block_geoms[int(g)] for g in geoms[touching_pad].ravel()
                 if int(g) in self._block_geoms}
+
+    def blocks_gripped(self) -> set[str]:
+        """The blocks touching both pads now (held between the jaws)."""
+        geoms = self.data.contact.geom[: self.data.ncon]
+        touching: dict[str, set[int]] = {}
+        for a, b in geoms.tolist():
+            for pad, other in ((a, b), (b, a)):
+                if pad in self._pad_geom_set and other in self._block_geoms:
+                    touching.setdefault(self._block_geoms[other], set()).add(pad)
+        return {block for block, pads in touching.items() if len(pads) == 2}
 
     # -- internals -----------------------------------------------------------------------
 

@@ -17,7 +17,8 @@ contact, a slipping one at 20-40 mm/s), so :func:`~bt_assembly.slip.training.win
 on it as on the rig set.
 
 Folder layout (format ``bt-assembly-task-slip/1``): ``manifest.json`` (format, seed, episodes,
-trees with their SHA-256, per-episode ``seed``, ``grip``, ``samples``, ``slip_samples``) and
+trees with their SHA-256, ``fingerprint`` (the traces' SHA-256), per-episode ``seed``,
+``grip``, ``samples``, ``slip_samples``) and
 ``traces.npz`` (``t_<i>``, ``force_<i>``, ``speed_<i>`` per kept episode ``i``; no object
 arrays).
 """
@@ -121,7 +122,9 @@ def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int 
     np.savez_compressed(out / "traces.npz", **arrays)
     trees = {grip: {"tree": name, "sha256": hashlib.sha256(
         resolve_tree(name).read_bytes()).hexdigest()} for grip, name in TREES.items()}
+    fingerprint = hashlib.sha256((out / "traces.npz").read_bytes()).hexdigest()
     manifest = {"format": FORMAT, "seed": seed, "episodes": episodes, "trees": trees,
+                "fingerprint": fingerprint,
                 "slip_speed_m_s": TASK_SLIP_SPEED_M_S, "kept": kept}
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n",
                                        encoding="utf-8")

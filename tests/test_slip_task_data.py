@@ -1,0 +1,53 @@
+"""The task slip set: recorded push phases, their labels, and windows for training."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bt_assembly.errors import UsageError
+from bt_assembly.slip.task_data import (
+    TASK_SLIP_SPEED_M_S,
+    generate_task_dataset,
+    load_task_dataset,
+)
+from bt_assembly.slip.training import windowed
+
+
+@pytest.fixture(scope="module")
+def task_set(tmp_path_factory):
+    out = tmp_path_factory.mktemp("task")
+    generate_task_dataset(out, seed=10000, episodes=1, workers=2)
+    return load_task_dataset(out)
+
+
+def test_the_gentle_push_slips_and_the_firm_one_holds(task_set):
+    kept = {entry["grip"]: entry for entry in task_set.manifest["kept"]}
+    assert set(kept) == {"gentle", "firm"}
+    assert kept["gentle"]["slip_samples"] >= 10  # the block slides for over half a second
+    assert kept["firm"]["slip_samples"] == 0
+    for t, force in zip(task_set.t_20hz_s, task_set.force_20hz_n, strict=True):
+        assert np.allclose(np.diff(t), 0.05, atol=1e-6)  # one sample per tick, no gaps
+        assert np.isfinite(force).all() and force.min() > 1.0  # a held grasp throughout
+
+
+def test_windows_use_the_task_sets_slip_threshold(task_set):
+    data = windowed(task_set, np.arange(len(task_set)))
+    gentle = [e["grip"] for e in task_set.manifest["kept"]].index("gentle")
+    speed = task_set.rel_speed_20hz_m_s[gentle]
+    assert task_set.slip_speed_m_s == TASK_SLIP_SPEED_M_S
+    # creep between 1 and 5 mm/s is not slip on the task set
+    assert data.tags[data.case_index != gentle].sum() == 0
+    assert data.tags[data.case_index == gentle].sum() > 0
+    assert np.isfinite(task_set.onset_s[gentle]) and (speed > TASK_SLIP_SPEED_M_S).any()
+
+
+def test_a_folder_of_another_format_is_refused(tmp_path):
+    with pytest.raises(UsageError, match="not a task slip set"):
+        load_task_dataset(tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "other"}))
+    np.savez(tmp_path / "traces.npz", x=np.zeros(1))
+    with pytest.raises(UsageError, match="not a task slip set of format"):
+        load_task_dataset(tmp_path)
