@@ -22,7 +22,8 @@ what the tree believes):
   :data:`SLIP_SPEED_M_S` for two ticks while both pads touch it) that began while a slip guard
   was watching (blackboard ``slip_guard_active``) was declared by the guard while it lasted
   (or within :data:`CATCH_WINDOW_S` after), and the run recovered from it (the episode still
-  succeeded). Slips in phases no guard watches (the magnets' snap while mating, the firm
+  succeeded); slips less than :data:`MERGE_GAP_S` apart are one (stick-slip). Slips in
+  phases no guard watches (the magnets' snap while mating, the firm
   push's take-up at contact) are counted apart (``unguarded_slips``);
 - and the tree's outcome is SUCCESS.
 
@@ -62,6 +63,8 @@ CATCH_WINDOW_S = 1.0
 #: Height of the black block's center above which it is lifted off the table, in m (the
 #: block is 0.04 m tall and rests at z = 0.02).
 LIFTED_Z_M = 0.035
+#: Slips of the held block separated by less than this are one slip (stick-slip), in s.
+MERGE_GAP_S = 0.5
 #: Friction utilization at or above which a stuck grasp is at incipient slip.
 INCIPIENT_UTILIZATION = 0.8
 FORMAT = "bt-assembly-campaign/1"
@@ -179,6 +182,9 @@ class TaskMonitor:
         self._fast_ticks = self._fast_ticks + 1 if speed > SLIP_SPEED_M_S else 0
         if self._fast_ticks == 2 and not (self._guarded or self._declared_recently(now)):
             self.unguarded_slips += 1
+        elif self._fast_ticks == 2 and self.slips and \
+                now - self.slips[-1].end_s <= MERGE_GAP_S + period_s:
+            self.slips[-1].end_s = now  # stick-slip: the same slip, briefly stuck
         elif self._fast_ticks == 2:  # the slide began at the sample before the first fast step
             onset_s, start = self._history[-2]
             slip = _Slip(onset_s, start, now)

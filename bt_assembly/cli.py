@@ -127,7 +127,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         observers.append(JsonlLog(args.log))
     runner = Runner(spec, registry, seed=args.seed, substitutions=substitutions,
                     observers=observers)
-    result = runner.run(args.max_ticks, step=_stepper(printer) if args.step else None)
+    step = _stepper(printer) if args.step else None
+    recorder = None
+    if args.video:
+        from .video import GifRecorder
+
+        if spec.scene is None:
+            raise UsageError("--video needs a tree with a scene")
+        recorder = GifRecorder(every=10)
+        pause = step
+
+        def step(record: dict[str, Any]) -> None:
+            recorder.capture(runner.context.world)
+            if pause is not None:
+                pause(record)
+
+    result = runner.run(args.max_ticks, step=step)
+    if recorder is not None and recorder.frames:
+        print(f"video: {recorder.save(args.video, speed=8.0)} ({len(recorder.frames)} frames, "
+              f"8x real time)")
     if args.log:
         print(f"run log: {args.log}")
         if args.plot:
@@ -223,32 +241,20 @@ def cmd_scene_render(args: argparse.Namespace) -> int:
 
 
 def cmd_scene_record(args: argparse.Namespace) -> int:
-    from PIL import Image
-
     from .sim.scripted import run_scripted_assembly
     from .sim.world import AssemblyWorld
+    from .video import GifRecorder
 
-    frames: list[Image.Image] = []
-    counter = [0]
-
-    def capture(world: AssemblyWorld) -> None:
-        counter[0] += 1
-        if counter[0] % args.every == 0:
-            frame = world.camera(args.camera, args.width, args.height)
-            frames.append(Image.fromarray(frame.rgb).quantize(colors=128))
-
+    recorder = GifRecorder(args.camera, args.every, args.width, args.height)
     world = AssemblyWorld(randomize=False)
     try:
-        result = run_scripted_assembly(args.seed, world=world, on_period=capture)
+        result = run_scripted_assembly(args.seed, world=world, on_period=recorder.capture)
     finally:
         world.close()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    duration_ms = round(50 * args.every / args.speed)
-    frames[0].save(out, save_all=True, append_images=frames[1:], duration=duration_ms, loop=0)
-    print(f"wrote {out}: {len(frames)} frames of the scripted task, {args.speed:g}x real time; "
-          f"gentle push slipped {result.gentle_slip_m * 1000:.0f} mm, firm push moved the "
-          f"heavy object {result.firm_heavy_m * 1000:.0f} mm")
+    out = recorder.save(args.out, args.speed)
+    print(f"wrote {out}: {len(recorder.frames)} frames of the scripted task, {args.speed:g}x "
+          f"real time; gentle push slipped {result.gentle_slip_m * 1000:.0f} mm, firm push "
+          f"moved the heavy object {result.firm_heavy_m * 1000:.0f} mm")
     return 0
 
 
@@ -388,6 +394,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_non_negative, default=0, metavar="N", help="episode seed")
     p.add_argument("--step", action="store_true", help="wait for Enter between ticks")
     p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
+    p.add_argument("--video", metavar="FILE.gif",
+                   help="film the run from the overview camera (a frame every 0.5 s)")
     p.add_argument("--plot", metavar="FILE.png",
                    help="with --log: draw the paper's Fig. 9 (force, TCP y, slip flag, phases)")
     p.add_argument("--substitute", action="append", default=[], metavar="PATTERN=STATUS",

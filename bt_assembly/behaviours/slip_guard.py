@@ -77,6 +77,12 @@ class SlipGuard(Behaviour):
         self._restart()
         self._write(math.nan, False, False, False)
 
+    def terminate(self, new_status: Status) -> None:
+        """Stop watching: whatever ended the guard (its own declaration, or the guarded motion
+        finishing first), it no longer feeds the detector."""
+        if self._detector is not None:
+            self.blackboard.set("slip_guard_active", False)
+
     def _restart(self) -> None:
         self._detector.reset()
         self._aggregator.reset()
