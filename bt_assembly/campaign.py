@@ -64,7 +64,7 @@ CATCH_WINDOW_S = 1.0
 #: block is 0.04 m tall and rests at z = 0.02).
 LIFTED_Z_M = 0.035
 #: Slips of the held block separated by less than this are one slip (stick-slip), in s.
-MERGE_GAP_S = 0.5
+MERGE_GAP_S = 1.0
 #: Friction utilization at or above which a stuck grasp is at incipient slip.
 INCIPIENT_UTILIZATION = 0.8
 FORMAT = "bt-assembly-campaign/1"
@@ -180,23 +180,8 @@ class TaskMonitor:
         if held and self._history:
             speed = float(np.linalg.norm(in_tcp - self._history[-1][1])) / period_s
         self._fast_ticks = self._fast_ticks + 1 if speed > SLIP_SPEED_M_S else 0
-        if self._fast_ticks == 2 and not (self._guarded or self._declared_recently(now)):
-            self.unguarded_slips += 1
-        elif self._fast_ticks == 2 and self.slips and \
-                now - self.slips[-1].end_s <= MERGE_GAP_S + period_s:
-            self.slips[-1].end_s = now  # stick-slip: the same slip, briefly stuck
-        elif self._fast_ticks == 2:  # the slide began at the sample before the first fast step
-            onset_s, start = self._history[-2]
-            slip = _Slip(onset_s, start, now)
-            self.slips.append(slip)
-            early = self._last_declaration
-            if early is not None and onset_s - CATCH_WINDOW_S <= early[0] <= onset_s:
-                # declared just before the block moved: an early detection, not a false one
-                slip.declared_s, slip.distance_mm = early[0], 0.0
-                if early[1] == "false":
-                    self.false_declarations -= 1
-                    self.incipient_declarations += 1
-                self._last_declaration = None
+        if self._fast_ticks == 2:  # the slide began at the sample before the first fast step
+            self._slip_began(*self._history[-2], now, period_s)
         elif self._fast_ticks > 2 and self.slips and self.slips[-1].end_s >= now - 1.5 * period_s:
             self.slips[-1].end_s = now
         self._history = [*self._history[-1:], (now, in_tcp)] if held else []
@@ -218,8 +203,22 @@ class TaskMonitor:
                 open_slip.distance_mm = 1000 * float(
                     np.linalg.norm(in_tcp - open_slip.start_in_tcp))
 
-    def _declared_recently(self, now: float) -> bool:
-        return bool(self.declarations) and now - self.declarations[-1] <= CATCH_WINDOW_S
+    def _slip_began(self, onset_s: float, start: np.ndarray, now: float,
+                    period_s: float) -> None:
+        early = self._last_declaration
+        if self.slips and now - self.slips[-1].end_s <= MERGE_GAP_S + period_s:
+            self.slips[-1].end_s = now  # stick-slip: the same slip, briefly stuck
+        elif self._guarded:
+            self.slips.append(_Slip(onset_s, start, now))
+        elif early is not None and onset_s - CATCH_WINDOW_S <= early[0] <= onset_s:
+            # declared just before the block moved: an early detection, not a false one
+            self.slips.append(_Slip(onset_s, start, now, declared_s=onset_s, distance_mm=0.0))
+            if early[1] == "false":
+                self.false_declarations -= 1
+                self.incipient_declarations += 1
+            self._last_declaration = None
+        else:
+            self.unguarded_slips += 1  # no guard watching (mating, recovery, a firm push)
 
     def checks(self, world: Any) -> dict[str, bool]:
         """The success criteria at the end of the episode."""

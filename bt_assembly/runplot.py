@@ -7,8 +7,8 @@ Phases (from the log alone, so any run of a tree with a ``slip_guard`` can be pl
   that ended in a declaration;
 - **Slip detection**: from that first flag to the guard's ``slip`` event (the aggregator's
   latency);
-- **Corrective action**: from the declaration to the first tick the guard is active again
-  (release, back off, regrip: the new grasp has settled);
+- **Corrective action**: from the declaration to the first tick a new grasp has settled
+  (blackboard ``grasp_settled``: release, back off, regrip);
 - **Task completion**: from there to the end.
 
 A run without a slip declaration is one "Normal operation" phase.
@@ -42,6 +42,7 @@ class RunSeries:
         slip_probability: the guard's latest probability (NaN when inactive).
         slip_flag: the guard's flag.
         guard_active: whether the guard was feeding the detector.
+        grasp_settled: whether a settled grasp was held.
         slip_times_s: instants of ``slip`` events.
         outcome: the run's outcome.
     """
@@ -52,6 +53,7 @@ class RunSeries:
     slip_probability: list[float] = field(default_factory=list)
     slip_flag: list[bool] = field(default_factory=list)
     guard_active: list[bool] = field(default_factory=list)
+    grasp_settled: list[bool] = field(default_factory=list)
     slip_times_s: list[float] = field(default_factory=list)
     outcome: str = ""
 
@@ -60,7 +62,7 @@ def read_series(path: str | Path) -> RunSeries:
     """The series of a run log written with the ``jsonl`` observer (or ``run --log``)."""
     series = RunSeries()
     board: dict[str, Any] = {"slip_probability": math.nan, "slip_flag": False,
-                             "slip_guard_active": False}
+                             "slip_guard_active": False, "grasp_settled": False}
     for record in read_log(path):
         kind = record.get("type")
         if kind == "end":
@@ -74,11 +76,14 @@ def read_series(path: str | Path) -> RunSeries:
         series.time_s.append(float(world["time_s"]))
         series.force_n.append(_number(world.get("load_cell_n")))
         series.tcp_y_m.append(float(world["tcp_m"][1]))
-        series.slip_probability.append(_number(board["slip_probability"]))
-        series.slip_flag.append(bool(board["slip_flag"]))
+        slips = [float(e["time_s"]) for e in record.get("events", []) if e.get("kind") == "slip"]
+        watching = bool(board["slip_guard_active"]) or bool(slips)
+        series.slip_probability.append(_number(board["slip_probability"]) if watching
+                                       else math.nan)
+        series.slip_flag.append(bool(board["slip_flag"]) and watching)
         series.guard_active.append(bool(board["slip_guard_active"]))
-        series.slip_times_s.extend(float(e["time_s"]) for e in record.get("events", [])
-                                   if e.get("kind") == "slip")
+        series.grasp_settled.append(bool(board["grasp_settled"]))
+        series.slip_times_s.extend(slips)
     return series
 
 
@@ -101,8 +106,10 @@ def phases(series: RunSeries) -> list[tuple[str, float, float]]:
     first_flag = index
     while first_flag > 0 and series.slip_flag[first_flag - 1]:
         first_flag -= 1
-    resumed = next((i for i in range(index + 1, len(series.time_s))
-                    if series.guard_active[i]), len(series.time_s) - 1)
+    released = next((i for i in range(index, len(series.time_s))
+                     if not series.grasp_settled[i]), index)
+    resumed = next((i for i in range(released, len(series.time_s))
+                    if series.grasp_settled[i]), len(series.time_s) - 1)
     t = series.time_s
     return [("Normal operation", start, t[first_flag]),
             ("Slip detection", t[first_flag], t[index]),

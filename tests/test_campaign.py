@@ -68,7 +68,10 @@ def observe(monitor, world, ticks, slip_at=(), guarded=True):
     for tick in range(ticks):
         world.tick, world.time_s = tick, tick * 0.05
         events = [{"kind": "slip"}] if tick in slip_at else []
+        # the guard stops watching when it declares, as slip_guard does
         board = {"slip_guard_active": guarded} if tick == 0 else {}
+        if tick in slip_at:
+            board = {"slip_guard_active": False}
         monitor.observe(world, {"changed": {}, "events": events, "blackboard": board}, 0.05)
 
 
