@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from bt_assembly.campaign import Campaign, run_campaign
 from bt_assembly.resources import builtin_trees
 
