@@ -54,7 +54,7 @@ slip-data: $(STAMP)
 	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
 	test -f data/task/manifest.json || \
-	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 30
+	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 60
 
 # the shipped weights, Model 1 (force input, rel-motion(10)): NAME.* trained on the rig set's
 # training split (split by condition; the plugins' default), NAME_task.* on 75 % of the task

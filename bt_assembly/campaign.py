@@ -22,7 +22,9 @@ what the tree believes):
   :data:`SLIP_SPEED_M_S` for two ticks while both pads touch it) that began while a slip guard
   was watching (blackboard ``slip_guard_active``) was declared by the guard while it lasted
   (or within :data:`CATCH_WINDOW_S` after), and the run recovered from it (the episode still
-  succeeded); slips less than :data:`MERGE_GAP_S` apart are one (stick-slip). Slips in
+  succeeded); slips less than :data:`MERGE_GAP_S` apart are one (stick-slip), and one that
+  moved the block less than :data:`MIN_SLIP_MM` and stopped by itself is a micro-slip,
+  counted apart (the grasp held). Slips in
   phases no guard watches (the magnets' snap while mating, the firm
   push's take-up at contact) are counted apart (``unguarded_slips``);
 - and the tree's outcome is SUCCESS.
@@ -63,6 +65,9 @@ CATCH_WINDOW_S = 1.0
 #: Height of the black block's center above which it is lifted off the table, in m (the
 #: block is 0.04 m tall and rests at z = 0.02).
 LIFTED_Z_M = 0.035
+#: A slip that moves the block less than this in the fingers, and stops by itself, is a
+#: micro-slip (the grasp re-sticks): counted, but not one the guard must catch, in mm.
+MIN_SLIP_MM = 5.0
 #: Slips of the held block separated by less than this are one slip (stick-slip), in s.
 MERGE_GAP_S = 1.0
 #: Friction utilization at or above which a stuck grasp is at incipient slip.
@@ -83,7 +88,9 @@ class EpisodeResult:
         checks: criterion name -> whether it held (see the module docstring).
         failed_node: path of the leaf whose failure ended the run (None on success).
         failure_reason: that leaf's feedback message, or the first criterion that failed.
-        true_slips: slips of the held block in the fingers while a guard watched.
+        true_slips: slips of the held block in the fingers while a guard watched (declared,
+            or moving the block at least :data:`MIN_SLIP_MM`).
+        micro_slips: undeclared slips under :data:`MIN_SLIP_MM` that stopped by themselves.
         unguarded_slips: slips in phases no guard watches.
         slips_detected: of those, the ones the guard declared.
         slip_declarations: the guard's ``slip`` events.
@@ -108,6 +115,7 @@ class EpisodeResult:
     failed_node: str | None
     failure_reason: str | None
     true_slips: int
+    micro_slips: int
     unguarded_slips: int
     slips_detected: int
     slip_declarations: int
@@ -131,6 +139,12 @@ class _Slip:
     end_s: float
     declared_s: float | None = None
     distance_mm: float | None = None
+    travel_mm: float = 0.0
+
+    @property
+    def counts(self) -> bool:
+        """A slip the guard must catch: declared, or one that moved the block far enough."""
+        return self.declared_s is not None or self.travel_mm >= MIN_SLIP_MM
 
 
 @dataclass
@@ -184,6 +198,9 @@ class TaskMonitor:
             self._slip_began(*self._history[-2], now, period_s)
         elif self._fast_ticks > 2 and self.slips and self.slips[-1].end_s >= now - 1.5 * period_s:
             self.slips[-1].end_s = now
+        if self.slips and self.slips[-1].end_s == now:
+            travel = 1000 * float(np.linalg.norm(in_tcp - self.slips[-1].start_in_tcp))
+            self.slips[-1].travel_mm = max(self.slips[-1].travel_mm, travel)
         self._history = [*self._history[-1:], (now, in_tcp)] if held else []
         for event in record.get("events", []):
             if event.get("kind") != "slip":
@@ -226,7 +243,7 @@ class TaskMonitor:
             "latched": bool(world.latched(self.block, self.target)),
             "pushed": bool(world.heavy_displacement_m() >= self.push_target_m),
             "not_dropped": not self.dropped,
-            "slips_caught": all(s.declared_s is not None for s in self.slips),
+            "slips_caught": all(s.declared_s is not None for s in self.slips if s.counts),
         }
 
 
@@ -284,10 +301,12 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     elif outcome == "TICK_LIMIT":
         reason = f"timeout: no outcome after {max_ticks} ticks"
     detected = [s for s in monitor.slips if s.declared_s is not None]
+    counted = [s for s in monitor.slips if s.counts]
     grip = monitor.grip_n
     return EpisodeResult(
         seed=seed, success=success, outcome=outcome, checks=checks, failed_node=failed_node,
-        failure_reason=reason, true_slips=len(monitor.slips),
+        failure_reason=reason, true_slips=len(counted),
+        micro_slips=len(monitor.slips) - len(counted),
         unguarded_slips=monitor.unguarded_slips, slips_detected=len(detected),
         slip_declarations=len(monitor.declarations),
         incipient_declarations=monitor.incipient_declarations,
@@ -326,7 +345,8 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The campaign's summary.
 
     Keys: ``episodes``; ``successes``; ``success_rate`` and ``success_ci95`` (Wilson);
-    ``failures`` (reason -> count); totals of ``true_slips``, ``unguarded_slips``,
+    ``failures`` (reason -> count); totals of ``true_slips``, ``micro_slips``,
+    ``unguarded_slips``,
     ``slips_detected``, ``slip_declarations``, ``incipient_declarations``,
     ``false_declarations``, ``corrective_actions`` and ``sensor_faults``;
     ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null when
@@ -354,7 +374,8 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "success_rate": successes / n if n else None,
         "success_ci95": list(wilson_interval(successes, n)),
         "failures": dict(sorted(failures.items(), key=lambda kv: -kv[1])),
-        **{key: total(key) for key in ("true_slips", "unguarded_slips", "slips_detected",
+        **{key: total(key) for key in ("true_slips", "micro_slips", "unguarded_slips",
+                                        "slips_detected",
                                         "slip_declarations",
                                         "incipient_declarations", "false_declarations",
                                         "corrective_actions", "sensor_faults")},

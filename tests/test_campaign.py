@@ -95,6 +95,17 @@ def test_an_undeclared_slip_fails_and_a_declaration_without_slip_is_false():
     assert not monitor.checks(world)["slips_caught"]
 
 
+def test_a_short_slip_that_stops_by_itself_is_a_micro_slip():
+    class Nudge(FakeWorld):
+        def block_in_tcp(self, block):  # 1 mm per tick for two ticks: 2 mm in all
+            return (min(max(self.tick - 5, 0), 2) * 0.001, 0.0, 0.0)
+
+    monitor, world = TaskMonitor(), Nudge()
+    observe(monitor, world, 14)
+    assert len(monitor.slips) == 1 and not monitor.slips[0].counts
+    assert monitor.checks(world)["slips_caught"]
+
+
 def test_a_slip_no_guard_watches_is_counted_apart():
     monitor, world = TaskMonitor(), FakeWorld()
     observe(monitor, world, 14, guarded=False)
@@ -124,6 +135,7 @@ def test_a_declaration_at_high_friction_utilization_is_incipient():
 
 def test_summary_counts_and_reasons():
     base = {"success": True, "failed_node": None, "failure_reason": None, "true_slips": 1,
+            "micro_slips": 0,
             "unguarded_slips": 0,
             "slips_detected": 1, "slip_declarations": 1, "incipient_declarations": 0,
             "false_declarations": 0,
