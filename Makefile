@@ -31,6 +31,8 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_tree.py
 	$(BIN)/python bench/bench_world.py
+	$(BIN)/python bench/bench_task.py
+	$(BIN)/python bench/bench_vision.py
 
 docs: $(STAMP)
 	$(BIN)/python -m bt_assembly.tree.reference README.md
