@@ -131,7 +131,11 @@ class NeuralDetector(WindowDetector):
         self.trained = False
         weights = resolve_weights(weights, architecture, ".pt")
         if weights is not None:
-            self._restore(_read(weights, self.FORMAT), weights)
+            payload = _read(weights, self.FORMAT)
+            if payload.get("architecture") != architecture:
+                raise WeightsError(f"{weights}: weights do not match a {architecture} detector "
+                                   f"(they are a {payload.get('architecture')}'s)")
+            self._restore(payload, weights)
             self.threshold = threshold
 
     # -- training ----------------------------------------------------------------------
