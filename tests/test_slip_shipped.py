@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+
 from bt_assembly import load_registry, load_tree_text
 from bt_assembly.runner import Runner
 from bt_assembly.slip.classical import RandomForestDetector, SvmDetector
