@@ -16,17 +16,16 @@ from bt_assembly.slip.detector import WeightsError, shipped_weights_dir
 from bt_assembly.slip.heuristic import GradientHeuristic
 from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
 
-DETECTORS = {"heuristic": (GradientHeuristic, ".json"), "svm": (SvmDetector, ".json"),
-             "random_forest": (RandomForestDetector, ".npz"), "rnn": (RnnDetector, ".pt"),
-             "cnn": (CnnDetector, ".pt"), "lstm": (LstmDetector, ".pt")}
+DETECTORS = {"heuristic": GradientHeuristic, "svm": SvmDetector,
+             "random_forest": RandomForestDetector, "rnn": RnnDetector, "cnn": CnnDetector,
+             "lstm": LstmDetector}
 WINDOW = np.concatenate([np.full(10, 5.0), np.full(10, 5.4)])[None, :]
 
 
 @pytest.mark.parametrize("variant", ["shipped", "shipped:task"])
 @pytest.mark.parametrize("name", sorted(DETECTORS))
 def test_every_detector_loads_its_shipped_weights(name, variant):
-    factory, suffix = DETECTORS[name]
-    detector = factory(weights=variant)
+    detector = DETECTORS[name](weights=variant)
     probability = detector.predict_proba(WINDOW)
     assert probability.shape == (1,) and 0.0 <= probability[0] <= 1.0
     stem = name if variant == "shipped" else f"{name}_task"
