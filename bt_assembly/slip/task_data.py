@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -104,7 +105,11 @@ def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int 
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(grip, tree, seed + i) for i in range(episodes) for grip, tree in TREES.items()]
     results = []
-    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+    from .datasets import MP_START_METHOD
+
+    # not fork: a parent that has rendered or run torch must not be forked (it can deadlock)
+    context = multiprocessing.get_context(MP_START_METHOD)
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool:
         for done, result in enumerate(pool.map(_job, jobs), start=1):
             results.append(result)
             if progress:
