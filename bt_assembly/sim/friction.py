@@ -182,6 +182,52 @@ class BodySlipSpeed:
         return math.sqrt(tx * tx + ty * ty + tz * tz)
 
 
+#: Wavelength range of the friction texture's components, in m.
+TEXTURE_WAVELENGTHS_M = (0.004, 0.02)
+#: Sinusoidal components of the friction texture.
+TEXTURE_COMPONENTS = 6
+
+
+class FrictionTexture:
+    """Friction that varies along the block's surface: why sliding shows in the normal force.
+
+    A real surface (a 3-D printed block's layer lines and flatness, a rubber pad's wear) does
+    not have one friction coefficient: it varies with position. While the pad sticks it sits on
+    one spot and the variation is invisible; while it slides it crosses the texture, the
+    tangential force follows ``mu_k(x) N`` and, through the lever
+    (``N = (tau - d F_t) / L``), so does the normal force: a fluctuation at the speed divided by
+    the wavelength (0.25-4 Hz for 4-20 mm at 5-15 mm/s, inside the 20 Hz stream's band) that
+    exists only during relative motion.
+
+    The profile is ``1 + amplitude * p(x)``: ``p`` a sum of :data:`TEXTURE_COMPONENTS` sines
+    with wavelengths log-uniform in :data:`TEXTURE_WAVELENGTHS_M` and uniform phases, drawn
+    from ``seed``, scaled to unit RMS, tabulated every 50 um over +/- 80 mm.
+
+    Args:
+        amplitude: RMS relative variation (0: no texture).
+        seed: seed of the profile.
+    """
+
+    _STEP_M = 5e-5
+    _HALF_RANGE_M = 0.08
+
+    def __init__(self, amplitude: float, seed: int) -> None:
+        rng = np.random.default_rng(seed)
+        low, high = TEXTURE_WAVELENGTHS_M
+        wavelengths = np.exp(rng.uniform(math.log(low), math.log(high), TEXTURE_COMPONENTS))
+        phases = rng.uniform(0.0, 2 * math.pi, TEXTURE_COMPONENTS)
+        x = np.arange(-self._HALF_RANGE_M, self._HALF_RANGE_M, self._STEP_M)
+        profile = np.sin(2 * math.pi * x[:, None] / wavelengths + phases).sum(axis=1)
+        profile /= math.sqrt(TEXTURE_COMPONENTS / 2)
+        self.amplitude = float(amplitude)
+        self._table = np.maximum(1.0 + self.amplitude * profile, 0.05).tolist()
+
+    def factor(self, x_m: float) -> float:
+        """The friction's relative value at position ``x_m`` along the surface."""
+        i = int((x_m + self._HALF_RANGE_M) / self._STEP_M)
+        return self._table[min(max(i, 0), len(self._table) - 1)]
+
+
 class StaticKineticFriction:
     """Switches one contact pair's friction between ``mu_s`` (stuck) and ``mu_k`` (sliding).
 
@@ -213,6 +259,8 @@ class StaticKineticFriction:
         stick_steps: int = 5,
         release_steps: int = 20,
         speed_fn: SpeedFn | None = None,
+        texture: FrictionTexture | None = None,
+        position_fn: Callable[[mujoco.MjModel, mujoco.MjData], float] | None = None,
     ) -> None:
         """Create the switch and set the pair's friction to ``mu_static``.
 
@@ -227,6 +275,10 @@ class StaticKineticFriction:
             release_steps: physics steps without contact that end a slide, >= 1.
             speed_fn: measures the tangential relative speed (m/s, None without contact);
                 defaults to :class:`ContactSpeed` on the pair's two geoms.
+            texture: while sliding, the kinetic coefficient follows
+                ``mu_kinetic * texture.factor(position_fn(model, data))``.
+            position_fn: where on the textured surface the contact is, in m (with
+                ``texture``).
 
         Raises:
             ValueError: an argument is out of range or the pair does not exist.
@@ -260,6 +312,10 @@ class StaticKineticFriction:
         self.stick_speed_m_s = float(stick_speed_m_s)
         self.stick_steps = int(stick_steps)
         self.release_steps = int(release_steps)
+        if texture is not None and position_fn is None:
+            raise ValueError("a friction texture needs a position_fn")
+        self.texture = texture if texture is not None and texture.amplitude > 0 else None
+        self.position_fn = position_fn
         self.speed_fn: SpeedFn = speed_fn if speed_fn is not None else ContactSpeed(
             model, model.pair_geom1[index], model.pair_geom2[index])
         self.reset(model)
@@ -320,4 +376,6 @@ class StaticKineticFriction:
                 self._set(model, self.mu_static)
         else:
             self._slow = 0
+        if self.sliding and self.texture is not None:
+            self._set(model, self.mu_kinetic * self.texture.factor(self.position_fn(model, data)))
         return self.sliding

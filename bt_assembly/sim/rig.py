@@ -55,7 +55,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from bt_assembly.sim.friction import StaticKineticFriction
+from bt_assembly.sim.friction import FrictionTexture, StaticKineticFriction
 from bt_assembly.sim.load_cell import LoadCell, LoadCellConfig
 
 #: Lever length (hinge axis to pad center, along x) in the scene, in m.
@@ -78,52 +78,6 @@ def _base_model(path: str) -> mujoco.MjModel:
 
 #: Physical slip mechanisms that :meth:`RigCase.without` can switch off (ablations).
 MECHANISMS = ("lever", "static_kinetic", "texture", "compliance")
-#: Wavelength range of the friction texture's components, in m.
-TEXTURE_WAVELENGTHS_M = (0.004, 0.02)
-#: Sinusoidal components of the friction texture.
-TEXTURE_COMPONENTS = 6
-
-
-class FrictionTexture:
-    """Friction that varies along the block's surface: why sliding shows in the normal force.
-
-    A real surface (a 3-D printed block's layer lines and flatness, a rubber pad's wear) does
-    not have one friction coefficient: it varies with position. While the pad sticks it sits on
-    one spot and the variation is invisible; while it slides it crosses the texture, the
-    tangential force follows ``mu_k(x) N`` and, through the lever
-    (``N = (tau - d F_t) / L``), so does the normal force: a fluctuation at the speed divided by
-    the wavelength (0.25-4 Hz for 4-20 mm at 5-15 mm/s, inside the 20 Hz stream's band) that
-    exists only during relative motion.
-
-    The profile is ``1 + amplitude * p(x)``: ``p`` a sum of :data:`TEXTURE_COMPONENTS` sines
-    with wavelengths log-uniform in :data:`TEXTURE_WAVELENGTHS_M` and uniform phases, drawn
-    from ``seed``, scaled to unit RMS, tabulated every 50 um over +/- 80 mm.
-
-    Args:
-        amplitude: RMS relative variation (0: no texture).
-        seed: seed of the profile.
-    """
-
-    _STEP_M = 5e-5
-    _HALF_RANGE_M = 0.08
-
-    def __init__(self, amplitude: float, seed: int) -> None:
-        rng = np.random.default_rng(seed)
-        low, high = TEXTURE_WAVELENGTHS_M
-        wavelengths = np.exp(rng.uniform(math.log(low), math.log(high), TEXTURE_COMPONENTS))
-        phases = rng.uniform(0.0, 2 * math.pi, TEXTURE_COMPONENTS)
-        x = np.arange(-self._HALF_RANGE_M, self._HALF_RANGE_M, self._STEP_M)
-        profile = np.sin(2 * math.pi * x[:, None] / wavelengths + phases).sum(axis=1)
-        profile /= math.sqrt(TEXTURE_COMPONENTS / 2)
-        self.amplitude = float(amplitude)
-        self._table = np.maximum(1.0 + self.amplitude * profile, 0.05).tolist()
-
-    def factor(self, x_m: float) -> float:
-        """The friction's relative value at position ``x_m`` along the surface."""
-        i = int((x_m + self._HALF_RANGE_M) / self._STEP_M)
-        return self._table[min(max(i, 0), len(self._table) - 1)]
-
-
 @dataclass(frozen=True)
 class RigCase:
     """One rig case: the paper's two variables plus the contact and sensor parameters.
@@ -147,7 +101,7 @@ class RigCase:
             relative-motion labels), in m/s.
         stick_speed_m_s: re-stick threshold of the friction switch, in m/s.
         texture_amplitude: RMS of the sliding friction's relative variation along the block's
-            surface (:class:`FrictionTexture`); 0 switches the texture off.
+            surface (:class:`~bt_assembly.sim.friction.FrictionTexture`); 0 switches it off.
         texture_seed: seed of the texture's profile.
         press_drift_per_s: relative drift of the press torque per second from ``t = 0``
             (a real grip's slow creep: a stable grasp is not perfectly constant).
@@ -419,10 +373,19 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
     data.time = 0.0
 
     speed = _RigSpeed(model)
+    x_block0 = float(data.qpos[block_q])
+    x_pad0 = float(data.geom_xpos[pad_geom, 0])
+
+    def along_block(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+        """The pad's spot on the block's face: relative displacement since ``t = 0``."""
+        return (data.qpos[block_q] - x_block0) - (data.geom_xpos[pad_geom, 0] - x_pad0)
+
+    texture = FrictionTexture(case.texture_amplitude, case.texture_seed) \
+        if case.texture_amplitude > 0 else None
     friction = StaticKineticFriction(
         model, pair, mu_static=case.mu, mu_kinetic=case.mu_kinetic,
         slip_speed_m_s=case.slip_speed_m_s, stick_speed_m_s=case.stick_speed_m_s,
-        speed_fn=speed)
+        speed_fn=speed, texture=texture, position_fn=along_block)
     cell = LoadCell(case.load_cell, seed)
 
     dt = case.timestep_s
@@ -440,16 +403,10 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
     speed20: list[float] = []
     force6 = np.zeros(6)
 
-    x_block0 = float(data.qpos[block_q])
-    x_pad0 = float(data.geom_xpos[pad_geom, 0])
     v, tau, hold = case.slide_speed_m_s, case.drive_tau_s, case.hold_s
     sensordata, ctrl, qpos, geom_xpos = data.sensordata, data.ctrl, data.qpos, data.geom_xpos
     update = friction.update
-    texture = FrictionTexture(case.texture_amplitude, case.texture_seed)
     press_torque, drift = case.normal_force_n * LEVER_LENGTH_M, case.press_drift_per_s
-    textured = case.texture_amplitude > 0
-    mu_k = case.mu_kinetic
-    pair_friction = model.pair_friction[pair]
     onset_step = -1
     steps_lost = 0
     j = 0
@@ -485,11 +442,6 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
         step(model, data)
         was_sliding = friction.sliding
         update(model, data)
-        if textured and friction.sliding:
-            mu = mu_k * texture.factor((qpos[block_q] - x_block0)
-                                       - (geom_xpos[pad_geom, 0] - x_pad0))
-            pair_friction[0] = mu
-            pair_friction[1] = mu
         if onset_step < 0:
             if friction.sliding and not was_sliding:
                 onset_step = i

@@ -49,11 +49,10 @@ from ..resources import scenes_dir
 from ..tree.params import Param
 from .arm import HOME_Q, TCP_SITE, ArmController, ArmKinematics, Gripper
 from .camera import CameraRig
-from .friction import BodySlipSpeed, StaticKineticFriction, pair_index
+from .friction import BodySlipSpeed, FrictionTexture, StaticKineticFriction, pair_index
 from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
-from .rig import FrictionTexture
 
 BLOCKS = ("black", "blue", "red", "green")
 CAMERA_ALIASES = {"wrist": "wrist_cam"}
@@ -117,7 +116,7 @@ class AssemblyWorld:
         load_cell_shear_coupling: the fingertip's shear coupling ``kappa``: the load cell
             reads ``N - kappa |F_t|`` (see the module docstring).
         pad_texture_amplitude: RMS of the sliding friction's variation along a block's face
-            (:class:`~bt_assembly.sim.rig.FrictionTexture`, drawn per episode); 0: none.
+            (:class:`~bt_assembly.sim.friction.FrictionTexture`, drawn per episode); 0: none.
         magnet_strength_n: tensile strength of a connector latch.
         scene_file: an MJCF file to load instead of ``scenes/assembly.xml`` (same names).
     """
@@ -183,7 +182,6 @@ class AssemblyWorld:
         self._load_cell_pad = self.model.geom(PADS[0]).id
         self._tcp_site = self.model.site(TCP_SITE).id
         self._force6 = np.zeros(6)
-        self._texture = FrictionTexture(0.0, 0)
         self._block_geoms = {self.model.geom(f"{b}_block").id: b for b in BLOCKS}
         self._pad_pairs = {(p, b): pair_index(self.model, p, f"{b}_block")
                            for p in PADS for b in BLOCKS}
@@ -224,6 +222,7 @@ class AssemblyWorld:
         self.gripper.open()
         self.magnets.reset(self.data)
         self.load_cell.reset(seed)
+        texture = FrictionTexture(self.params["pad_texture_amplitude"], seed)
         self._friction = {
             (pad, block): StaticKineticFriction(
                 self.model, pair, mu_static=episode.pad_mu_static,
@@ -231,9 +230,9 @@ class AssemblyWorld:
                 # only pairs of a block between the pads are updated (see _run_steps), so the
                 # slip speed can come from body velocities, without scanning the contacts
                 speed_fn=BodySlipSpeed(self.model, self.model.geom(pad).id,
-                                       self._body[block]))
+                                       self._body[block]),
+                texture=texture, position_fn=self._spot_on(block))
             for (pad, block), pair in self._pad_pairs.items()}
-        self._texture = FrictionTexture(self.params["pad_texture_amplitude"], seed)
         self.episode = episode
         self._steps = 0
         self.events = []
@@ -390,19 +389,16 @@ class AssemblyWorld:
 
     def _run_steps(self, count: int) -> None:
         model, data = self.model, self.data
-        held = sorted(self.blocks_between_pads())
-        active = [(self._friction[(p, b)], b) for b in held for p in PADS]
-        textured = self._texture.amplitude > 0
+        held = self.blocks_between_pads()
+        active = [self._friction[(p, b)] for b in held for p in PADS]
         kappa = self.params["load_cell_shear_coupling"]
         for _ in range(count):
             self.arm.apply(data, data.time)
             self.gripper.apply(data, data.time)
             mujoco.mj_step(model, data)
             self._steps += 1
-            for friction, block in active:
+            for friction in active:
                 friction.update(model, data)
-                if textured and friction.sliding:
-                    self._apply_texture(friction, block)
             if self._steps % self._magnet_every == 0:
                 events = self.magnets.update(data)
                 if events:
@@ -417,15 +413,15 @@ class AssemblyWorld:
                                                    self.load_cell.output_n))
         self._check_stable()
 
-    def _apply_texture(self, friction: StaticKineticFriction, block: str) -> None:
-        """Sliding friction at the pad's spot on the block's face (the friction texture)."""
-        body = self._body[block]
-        axis = self.data.xmat[body].reshape(3, 3)[:, 0]
-        along = float(axis @ (self.data.xpos[body] - self.data.site_xpos[self._tcp_site]))
-        mu = friction.mu_kinetic * self._texture.factor(along)
-        row = self.model.pair_friction[friction.pair]
-        row[0] = mu
-        row[1] = mu
+    def _spot_on(self, block: str):
+        """The pads' spot on ``block``'s face (along its long axis, from the TCP), for the
+        friction texture."""
+        body, tcp = self._body[block], self._tcp_site
+
+        def along(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+            axis = data.xmat[body].reshape(3, 3)[:, 0]
+            return float(axis @ (data.xpos[body] - data.site_xpos[tcp]))
+        return along
 
     def _left_pad_shear_n(self) -> float:
         """Magnitude of the tangential contact force on the load-cell (left) pad, in N."""
