@@ -41,6 +41,7 @@ Any other declaration is a *false declaration*.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -262,12 +263,11 @@ def _failure(records: list[dict[str, Any]]) -> tuple[str | None, str | None]:
 def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
                 max_ticks: int = 6000, plugins: str | None = None) -> EpisodeResult:
     """Run one seeded episode of ``tree`` and judge it (see the module docstring)."""
-    from .plugins import load_registry
     from .runner import Runner
     from .tree.loader import load_tree
 
     started = time.perf_counter()
-    registry = _registry_cache(plugins, load_registry)
+    registry = process_registry(plugins)
     spec = load_tree(tree, registry)
     runner = Runner(spec, registry, seed=seed)
     runner.start()
@@ -320,14 +320,13 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
         wall_s=round(time.perf_counter() - started, 3))
 
 
-_REGISTRIES: dict[str | None, Any] = {}
+@functools.lru_cache(maxsize=4)
+def process_registry(plugins: str | None = None) -> Any:
+    """One plugin registry per process and plugin selection, shared by its episodes (loading
+    the entry points costs about a second)."""
+    from .plugins import load_registry
 
-
-def _registry_cache(plugins: str | None, load: Callable[..., Any]) -> Any:
-    """One plugin registry per process (loading entry points costs about a second)."""
-    if plugins not in _REGISTRIES:
-        _REGISTRIES[plugins] = load(plugins)
-    return _REGISTRIES[plugins]
+    return load_registry(plugins)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -412,7 +411,8 @@ class Campaign:
                 **asdict(self)}
 
 
-def _read_done(path: Path, header: dict[str, Any], overwrite: bool) -> list[dict[str, Any]]:
+def _read_done(path: Path, header: dict[str, Any], seeds: set[int],
+               overwrite: bool) -> list[dict[str, Any]]:
     """Complete episode lines of a previous run of the same campaign (torn lines dropped)."""
     if not path.is_file() or overwrite:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -433,16 +433,12 @@ def _read_done(path: Path, header: dict[str, Any], overwrite: bool) -> list[dict
             entry = json.loads(line)
         except json.JSONDecodeError:
             continue  # a line torn by an interruption: that episode runs again
-        if isinstance(entry, dict) and entry.get("seed") in header_seeds(header):
+        if isinstance(entry, dict) and entry.get("seed") in seeds:
             done.setdefault(int(entry["seed"]), entry)
     # rewrite without torn or duplicate lines, so the file stays one line per episode
     path.write_text("".join(json.dumps(x) + "\n" for x in [header, *done.values()]),
                     encoding="utf-8")
     return list(done.values())
-
-
-def header_seeds(header: dict[str, Any]) -> range:
-    return range(int(header["seed"]), int(header["seed"]) + int(header["episodes"]))
 
 
 def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
@@ -464,7 +460,7 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
     out = Path(out_dir)
     path = out / EPISODES_FILE
     header = campaign.header()
-    episodes = _read_done(path, header, overwrite)
+    episodes = _read_done(path, header, set(campaign.seeds), overwrite)
     todo = [s for s in campaign.seeds if s not in {e["seed"] for e in episodes}]
     total = len(campaign.seeds)
     if progress:

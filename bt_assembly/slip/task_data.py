@@ -49,12 +49,12 @@ TREES = {"gentle": "assembly_no_guard", "firm": "assembly_firm"}
 def record_push(tree: str, seed: int) -> dict[str, Any] | None:
     """Run one episode of ``tree`` and return its push-phase stream, or None if it never
     pushed (a failed detection or mate)."""
-    from ..plugins import load_registry
+    from ..campaign import process_registry
     from ..resources import resolve_tree
     from ..runner import Runner
     from ..tree.loader import load_tree
 
-    registry = load_registry("builtin")
+    registry = process_registry("builtin")
     runner = Runner(load_tree(resolve_tree(tree), registry), registry, seed=seed,
                     record_blackboard=False)
     runner.start()
