@@ -1,16 +1,28 @@
-"""Neural detectors (LSTM, RNN, CNN): training beats chance, determinism, weights, streaming."""
+"""Neural detectors (LSTM, RNN, CNN): training beats chance, determinism, weights, streaming
+(the numpy streaming path against the torch model, on the shipped and on random weights)."""
 
 from __future__ import annotations
 
+import copy
 import math
 import pickle
 
 import numpy as np
 import pytest
+import torch
 
 from bt_assembly.slip.detector import WeightsError
-from bt_assembly.slip.neural import CnnDetector, LstmDetector, NeuralDetector, RnnDetector
-from bt_assembly.slip.windows import sliding_windows
+from bt_assembly.slip.neural import (
+    ARCHITECTURES,
+    SCALINGS,
+    CnnDetector,
+    LstmDetector,
+    NeuralDetector,
+    RnnDetector,
+)
+from bt_assembly.slip.windows import FEATURE_KINDS, sliding_windows
+
+NEURAL = {"lstm": LstmDetector, "rnn": RnnDetector, "cnn": CnnDetector}
 
 
 def dataset(traces=40, seed=0):
@@ -101,3 +113,109 @@ def test_untrained_and_unknown_are_errors():
         NeuralDetector("transformer")
     with pytest.raises(ValueError, match="unknown feature"):
         LstmDetector(feature="acceleration")
+
+
+def grasp_trace(n=160, seed=0):
+    """A streamed grasp: noisy 2-4 N levels, a slip drop, a ramp and a constant stretch (a
+    flat window for the normalized features)."""
+    rng = np.random.default_rng(seed)
+    force = 3 + 0.5 * np.sin(np.arange(n) / 9) + 0.02 * rng.standard_normal(n)
+    force[60:] -= 0.4
+    force[90:115] = 2.5  # constant: flat windows
+    force[115:] += np.linspace(0, 1, n - 115)
+    return force
+
+
+def stream(detector, force):
+    detector.reset()
+    return np.array([detector.update(float(f)) for f in force])
+
+
+def torch64(detector, windows):
+    """The detector's torch network evaluated in float64 (the same function, less rounding)."""
+    network = copy.deepcopy(detector.network).double()
+    x = (detector._features(windows) - detector.mean) / detector.scale
+    with torch.no_grad():
+        return torch.sigmoid(network(torch.from_numpy(x))).numpy()
+
+
+@pytest.mark.parametrize("variant", ["shipped", "shipped:task"])
+@pytest.mark.parametrize("name", ARCHITECTURES)
+def test_streaming_the_shipped_weights_matches_the_torch_model(name, variant, monkeypatch):
+    detector = NEURAL[name](weights=variant)
+    force = grasp_trace()
+    windows = sliding_windows(force)
+    batch = detector.predict_proba(windows)
+    detector.stream_backend = "torch"
+    via_torch = stream(detector, force)
+    detector.stream_backend = "numpy"
+    # the numpy path must not fall back on the torch model
+    monkeypatch.setattr(detector, "predict_proba", lambda w: pytest.fail("torch was called"))
+    streamed = stream(detector, force)
+    assert np.isnan(streamed[:19]).all() and not np.isnan(streamed[19:]).any()
+    np.testing.assert_allclose(streamed[19:], batch, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(streamed[19:], via_torch[19:], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(streamed[19:], torch64(detector, windows), rtol=0, atol=1e-12)
+
+
+def random_detector(name, feature, scaling, seed=0):
+    """A detector with random weights and biases (training would leave biases near zero)."""
+    detector = NEURAL[name](feature=feature, scaling=scaling)
+    torch.manual_seed(seed)
+    with torch.no_grad():
+        for parameter in detector.network.parameters():
+            parameter.normal_(0.0, 0.3)
+    detector.network.eval()
+    detector.mean, detector.scale = 0.01, {"force": 0.5}.get(feature, 2.0)
+    detector.trained = True
+    detector.prepare_stream()
+    return detector
+
+
+@pytest.mark.parametrize("scaling", SCALINGS)
+@pytest.mark.parametrize("feature", FEATURE_KINDS)
+@pytest.mark.parametrize("name", ARCHITECTURES)
+def test_streaming_matches_torch_for_every_feature_and_scaling(name, feature, scaling):
+    detector = random_detector(name, feature, scaling)
+    force = grasp_trace(seed=1)
+    windows = sliding_windows(force)
+    streamed = stream(detector, force)[19:]
+    np.testing.assert_allclose(streamed, detector.predict_proba(windows), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(streamed, torch64(detector, windows), rtol=0, atol=1e-12)
+
+
+def test_streaming_follows_new_weights_after_fit_and_a_replaced_network():
+    windows, labels = dataset(traces=4)
+    force = grasp_trace()
+    detector = RnnDetector(epochs=1, seed=1)
+    detector.fit(windows, labels)
+    first = stream(detector, force)[19:]
+    np.testing.assert_allclose(first, detector.predict_proba(sliding_windows(force)), atol=1e-5)
+    detector.seed = 2
+    detector.fit(windows, labels)
+    second = stream(detector, force)[19:]
+    np.testing.assert_allclose(second, detector.predict_proba(sliding_windows(force)), atol=1e-5)
+    assert np.abs(first - second).max() > 1e-3
+    replaced = copy.deepcopy(detector.network)  # swapped in by hand: noticed without a call
+    with torch.no_grad():
+        replaced.head[2].bias += 1.0
+    detector.network = replaced
+    third = stream(detector, force)[19:]
+    np.testing.assert_allclose(third, detector.predict_proba(sliding_windows(force)), atol=1e-5)
+    assert np.abs(third - second).max() > 1e-3
+
+
+def test_the_streaming_path_keeps_the_update_contract():
+    detector = LstmDetector(weights="shipped")
+    with pytest.raises(ValueError, match="unknown stream backend"):
+        detector.stream_backend = "onnx"
+    with pytest.raises(ValueError, match="not finite"):
+        detector.update(math.nan)
+    for f in grasp_trace()[:25]:
+        detector.update(float(f))
+    detector.reset()
+    assert math.isnan(detector.update(3.0))
+    untrained = LstmDetector()
+    with pytest.raises(RuntimeError, match="not trained"):
+        for _ in range(20):
+            untrained.update(3.0)

@@ -23,10 +23,40 @@ rel-motion(10), 6 epochs on half the training windows): ``dataset`` 78.0 % sensi
 
 Weights files are ``torch.save`` of plain tensors and numbers, read back with
 ``torch.load(weights_only=True)``, which refuses any pickled code.
+
+Streaming (``update``, one call per 20 Hz sample in the slip guard) does not call torch: a
+torch call per sample costs 0.2 ms (one thread, alone) to 0.6 ms (in the task benchmark), most
+of it framework overhead rather than the network's arithmetic. The torch model stays the
+source of truth (training, ``predict_proba``, weights files); after training and after
+loading, :meth:`NeuralDetector.prepare_stream` copies its weights once into a numpy evaluation
+of the same network (float64, preallocated buffers, no array allocated per sample), which
+``update`` runs on the ring buffer's current window. Because every window is re-scaled on its
+own (``"window"`` scaling centres it on its mean, so all of the network's inputs change with
+each new sample), no recurrent state can be carried from one sample to the next: each sample
+re-runs the recurrent steps over the whole window (20 for the forces, 19 for the gradients),
+as the torch model does. What is exact and is exploited:
+
+- the input projection and both biases fold into the recurrent matrix: the input is a scalar,
+  so ``W_ih x_t + b_ih + W_hh h + b_hh = [W_hh | W_ih | b_ih + b_hh] @ [h; x_t; 1]``, one
+  matrix-vector product per step;
+- LSTM gates: ``sigmoid(a) = (1 + tanh(a / 2)) / 2``, so the halves are folded into the input,
+  forget and output rows and one ``tanh`` evaluates all four gates; the remaining factors of 2
+  fold into the cell update and into the columns that read ``h`` (scalings by powers of two,
+  exact in floating point); the two products ``i * g`` and ``f * c`` are one multiply of
+  adjacent buffers;
+- CNN: each convolution is one product with a shifted copy of its (zero-padded) input, the
+  biases fold in as a row of ones, and ``max_t relu(y_t) = relu(max_t y_t)``.
+
+The numpy path evaluates the same function as the float32 torch network, in float64: it agrees
+with the torch model run in float64 to about 1e-15 and with the float32 model to the latter's
+rounding (at most 1.3e-6 in probability over 12,200 rig windows, on every shipped network).
+``stream_backend = "torch"`` restores the old per-sample torch call (for comparison;
+``bench/bench_slip_stream.py`` times both).
 """
 
 from __future__ import annotations
 
+import math
 import pickle
 from pathlib import Path
 from typing import Any
@@ -43,11 +73,13 @@ from .detector import (
     check_windows,
     resolve_weights,
 )
-from .windows import FEATURE_KINDS, feature_length, features
+from .windows import FEATURE_KINDS, FLAT_RANGE_N, SAMPLE_RATE_HZ, feature_length, features
 
 ARCHITECTURES = ("lstm", "rnn", "cnn")
 #: Input scalings (see the module docstring).
 SCALINGS = ("window", "dataset")
+#: How ``update`` evaluates a window: ``numpy`` (the fast path) or ``torch`` (a model call).
+STREAM_BACKENDS = ("numpy", "torch")
 
 
 class _Recurrent(nn.Module):
@@ -129,6 +161,9 @@ class NeuralDetector(WindowDetector):
         self.scale = 1.0
         self.network = _network(architecture)
         self.trained = False
+        self._backend = "numpy"
+        self._fast: _Stream | None = None
+        self._fast_network: nn.Module | None = None
         weights = resolve_weights(weights, architecture, ".pt")
         if weights is not None:
             payload = _read(weights, self.FORMAT)
@@ -182,12 +217,72 @@ class NeuralDetector(WindowDetector):
                     optimizer.step()
         self.network.eval()
         self.trained = True
+        self.prepare_stream()
 
     def predict_proba(self, windows: np.ndarray) -> np.ndarray:
         if not self.trained:
             raise RuntimeError(f"the {self.architecture} detector is not trained (no weights)")
         with torch.no_grad():
             return torch.sigmoid(self.network(self._inputs(windows))).numpy().astype(float)
+
+    # -- streaming -----------------------------------------------------------------------
+
+    @property
+    def stream_backend(self) -> str:
+        """How :meth:`update` evaluates each window: ``"numpy"`` (default) or ``"torch"``.
+
+        ``numpy`` runs the fast path of :meth:`prepare_stream`; ``torch`` calls
+        :meth:`predict_proba` on every sample (the path before the fast one, kept to compare
+        against and to time).
+        """
+        return self._backend
+
+    @stream_backend.setter
+    def stream_backend(self, backend: str) -> None:
+        if backend not in STREAM_BACKENDS:
+            raise ValueError(f"unknown stream backend {backend!r}; known: "
+                             f"{', '.join(STREAM_BACKENDS)}")
+        self._backend = backend
+
+    def prepare_stream(self) -> None:
+        """Copy the network's weights and input statistics into the numpy streaming path.
+
+        Runs after :meth:`fit` and after loading weights; call it again after changing
+        ``network``'s parameters, ``mean``, ``scale``, ``feature`` or ``scaling`` by hand
+        (:meth:`update` notices a replaced ``network`` object by itself, not edits in place).
+        """
+        if not self.trained:
+            self._fast = None
+            return
+        prepare = _Inputs(self.feature, self.window_size, self.scaling, self.mean, self.scale)
+        state = {k: v.detach().to(torch.float64).numpy().copy()
+                 for k, v in self.network.state_dict().items()}
+        stream = {"lstm": _LstmStream, "rnn": _RnnStream, "cnn": _CnnStream}[self.architecture]
+        self._fast = stream(state, prepare)
+        self._fast_network = self.network
+
+    def update(self, force_n: float) -> float:
+        """Push one 20 Hz sample; the slip probability of the latest window (NaN until full).
+
+        The same contract as :meth:`WindowDetector.update`, evaluated by the numpy path of
+        :meth:`prepare_stream` (see the module docstring) unless :attr:`stream_backend` is
+        ``"torch"`` or the detector is untrained (which raises, as ``predict_proba`` does).
+        Not re-entrant: one detector's buffers serve one stream.
+
+        Raises:
+            ValueError: for a NaN or infinite sample (a sensor fault, never "no slip").
+        """
+        if self._backend != "numpy" or not self.trained:
+            return super().update(force_n)
+        if not math.isfinite(force_n):
+            raise ValueError(f"load-cell sample is not finite: {force_n!r}")
+        stream = self._stream
+        stream.push(force_n)
+        if not stream.ready:
+            return math.nan
+        if self._fast is None or self._fast_network is not self.network:
+            self.prepare_stream()
+        return self._fast(stream.current)
 
     # -- weights -------------------------------------------------------------------------
 
@@ -236,9 +331,238 @@ class NeuralDetector(WindowDetector):
         self.network.eval()
         self.trained = True
         self.__init_stream()
+        self.prepare_stream()
 
     def __init_stream(self) -> None:
         WindowDetector.__init__(self, self.window_size, self.threshold)
+
+
+class _Inputs:
+    """The network input of one window, as ``NeuralDetector._inputs`` computes it, in float64.
+
+    Writes the feature (:func:`bt_assembly.slip.windows.features`, the same operations in the
+    same order), the window centring (``"window"`` scaling) and the training-set scaling into
+    a caller's buffer of :attr:`length` floats, allocating no array.
+    """
+
+    def __init__(self, feature: str, window_size: int, scaling: str, mean: float,
+                 scale: float):
+        self.args = (feature, window_size, scaling, mean, scale)
+        self.feature = feature
+        self.length = feature_length(feature, window_size)
+        self.centre = scaling == "window"
+        self.mean, self.scale = float(mean), float(scale)
+        self._normalized = np.zeros(window_size)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), self.args)
+
+    def __call__(self, window: np.ndarray, out: np.ndarray) -> None:
+        """Fill ``out`` (shape (length,)) with the scaled feature of ``window`` (oldest first)."""
+        feature, source = self.feature, window
+        if feature in ("normalized_force", "normalized_gradient"):
+            source = self._normalized
+            low = window.min()
+            span = window.max() - low
+            if span < FLAT_RANGE_N:
+                source.fill(0.0)
+            else:
+                np.subtract(window, low, out=source)
+                np.divide(source, span, out=source)
+        if feature in ("gradient", "normalized_gradient"):
+            np.subtract(source[1:], source[:-1], out=out)
+            np.multiply(out, SAMPLE_RATE_HZ, out=out)
+            source = out
+        if self.centre:
+            np.subtract(source, source.mean(), out=out)
+            np.subtract(out, self.mean, out=out)
+        else:
+            np.subtract(source, self.mean, out=out)
+        np.divide(out, self.scale, out=out)
+
+
+class _Stream:
+    """The numpy evaluation of one network on one window (subclasses: one per architecture).
+
+    Built once from the network's float64 state dict by :meth:`NeuralDetector.prepare_stream`;
+    every buffer (and every view into one) is made in the constructor, so a call allocates
+    no array. Pickling rebuilds from the weights, since views would not survive it.
+    """
+
+    def __init__(self, state: dict[str, np.ndarray], inputs: _Inputs):
+        self.args = (state, inputs)
+        self.inputs = inputs
+        dense_w, dense_b = state["head.0.weight"], state["head.0.bias"]
+        self._out_w = state["head.2.weight"][0].copy()
+        self._out_b = float(state["head.2.bias"][0])
+        self._dense = np.zeros(len(dense_b))
+        self._head_input = dense_w.shape[1]
+        self._dense_w, self._dense_b = dense_w, dense_b
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), self.args)
+
+    def __call__(self, window: np.ndarray) -> float:  # pragma: no cover - abstract
+        """The slip probability of ``window`` (shape (window_size,), oldest first)."""
+        raise NotImplementedError
+
+    def _head_matrix(self, h_scale: float, width: int) -> np.ndarray:
+        """``[dense_w * h_scale | 0 ... | dense_b]``, of ``width`` columns: the dense layer on
+        an augmented input ``[features (scaled by 1 / h_scale); ...; 1]``."""
+        matrix = np.zeros((len(self._dense_b), width))
+        matrix[:, :self._head_input] = self._dense_w * h_scale
+        matrix[:, -1] = self._dense_b
+        return matrix
+
+    def _output(self, head: np.ndarray, augmented: np.ndarray) -> float:
+        """The sigmoid output of the head (dense, ReLU, one unit) on ``augmented``."""
+        dense = self._dense
+        np.dot(head, augmented, out=dense)
+        np.maximum(dense, 0.0, out=dense)
+        logit = float(np.dot(self._out_w, dense)) + self._out_b
+        if logit >= 0.0:
+            return 1.0 / (1.0 + math.exp(-logit))
+        exp = math.exp(logit)  # no overflow for very negative logits
+        return exp / (1.0 + exp)
+
+
+class _RnnStream(_Stream):
+    """Basic (tanh) RNN: ``h <- tanh([W_hh | W_ih | b] @ [h; x_t; 1])`` over the window."""
+
+    def __init__(self, state: dict[str, np.ndarray], inputs: _Inputs):
+        super().__init__(state, inputs)
+        w_hh = state["recurrent.weight_hh_l0"]
+        hidden = w_hh.shape[0]
+        self._hidden = hidden
+        self._matrix = np.concatenate(
+            [w_hh, state["recurrent.weight_ih_l0"],
+             (state["recurrent.bias_ih_l0"] + state["recurrent.bias_hh_l0"])[:, None]], axis=1)
+        self._head = self._head_matrix(1.0, hidden + 2)
+        self._v = np.zeros(hidden + 2)  # [h; x_t; 1]
+        self._v[-1] = 1.0
+        self._h = self._v[:hidden]
+        self._pre = np.zeros(hidden)
+        self._x = np.zeros(inputs.length)
+
+    def __call__(self, window: np.ndarray) -> float:
+        self.inputs(window, self._x)
+        v, h, pre, matrix, at = self._v, self._h, self._pre, self._matrix, self._hidden
+        dot, tanh = np.dot, np.tanh
+        h.fill(0.0)
+        for x_t in self._x.tolist():
+            v[at] = x_t
+            dot(matrix, v, pre)
+            tanh(pre, h)
+        return self._output(self._head, v)
+
+
+class _LstmStream(_Stream):
+    """LSTM with the gates computed by one ``tanh`` (see the module docstring).
+
+    Gate rows are reordered from torch's (input, forget, cell, output) to (output, input,
+    forget, cell) and the sigmoid rows halved, so after ``t = tanh(M @ [h2; x_t; 1])`` the
+    slice ``u = 1 + t[:3H]`` holds twice the output, input and forget gates. The buffer
+    ``[o, i, f, g, c]`` makes ``[i, f] * [g, c]`` one multiply, and ``c = (2ig + 2fc) / 2``.
+    The kept hidden state is ``h2 = 2h = u_o * tanh(c)``; the recurrent and the dense weights
+    that read it are halved.
+    """
+
+    def __init__(self, state: dict[str, np.ndarray], inputs: _Inputs):
+        super().__init__(state, inputs)
+        w_hh = state["recurrent.weight_hh_l0"]
+        hidden = w_hh.shape[1]
+        self._hidden = hidden
+        order = np.r_[3 * hidden:4 * hidden, 0:3 * hidden]  # (i, f, g, o) -> (o, i, f, g)
+        bias = state["recurrent.bias_ih_l0"] + state["recurrent.bias_hh_l0"]
+        matrix = np.concatenate([0.5 * w_hh, state["recurrent.weight_ih_l0"], bias[:, None]],
+                                axis=1)[order]
+        matrix[:3 * hidden] *= 0.5  # sigmoid(a) = (1 + tanh(a / 2)) / 2
+        self._matrix = np.ascontiguousarray(matrix)
+        self._head = self._head_matrix(0.5, hidden + 2)
+        self._v = np.zeros(hidden + 2)  # [h2; x_t; 1]
+        self._v[-1] = 1.0
+        self._h2 = self._v[:hidden]
+        buffer = np.zeros(5 * hidden)  # [o, i, f, g, c]
+        self._gates = buffer[:4 * hidden]
+        self._sigmoids = buffer[:3 * hidden]
+        self._o = buffer[:hidden]
+        self._if = buffer[hidden:3 * hidden]
+        self._gc = buffer[3 * hidden:]
+        self._c = buffer[4 * hidden:]
+        products = np.zeros(2 * hidden)
+        self._products = products
+        self._ig, self._fc = products[:hidden], products[hidden:]
+        self._tanh_c = np.zeros(hidden)
+        self._x = np.zeros(inputs.length)
+
+    def __call__(self, window: np.ndarray) -> float:
+        self.inputs(window, self._x)
+        v, h2, c, at = self._v, self._h2, self._c, self._hidden
+        matrix, gates, sigmoids, o = self._matrix, self._gates, self._sigmoids, self._o
+        if_, gc, products, ig, fc = self._if, self._gc, self._products, self._ig, self._fc
+        tanh_c = self._tanh_c
+        dot, tanh, add, multiply = np.dot, np.tanh, np.add, np.multiply
+        h2.fill(0.0)
+        c.fill(0.0)
+        for x_t in self._x.tolist():
+            v[at] = x_t
+            dot(matrix, v, gates)
+            tanh(gates, gates)
+            add(sigmoids, 1.0, sigmoids)  # twice (o, i, f)
+            multiply(if_, gc, products)  # (2 i g, 2 f c)
+            add(ig, fc, c)
+            multiply(c, 0.5, c)
+            tanh(c, tanh_c)
+            multiply(o, tanh_c, h2)  # 2 h
+        return self._output(self._head, v)
+
+
+class _CnnStream(_Stream):
+    """Two 1-D convolutions (kernel 3, zero padding 1) as products with shifted copies.
+
+    ``Z`` holds the input shifted by one sample to the right, unshifted, shifted to the left,
+    and a row of ones; ``W1 @ Z`` is the first convolution plus bias, written straight into the
+    middle block of ``X``, whose other blocks get its shifted copies (and a row of ones), so
+    ``W2 @ X`` is the second one. The untouched edge entries stay zero: the padding.
+    """
+
+    def __init__(self, state: dict[str, np.ndarray], inputs: _Inputs):
+        super().__init__(state, inputs)
+        w1, w2 = state["features.0.weight"], state["features.2.weight"]  # (out, in, 3)
+        c1, c2, n = w1.shape[0], w2.shape[0], inputs.length
+        self._w1 = np.concatenate([w1[:, 0, :], state["features.0.bias"][:, None]], axis=1)
+        self._w2 = np.concatenate([w2[:, :, 0], w2[:, :, 1], w2[:, :, 2],
+                                   state["features.2.bias"][:, None]], axis=1)
+        self._head = self._head_matrix(1.0, c2 + 1)
+        z = np.zeros((4, n))
+        z[3] = 1.0
+        self._z, self._x = z, z[1]
+        self._z_moves = ((z[0, 1:], z[1, :-1]), (z[2, :-1], z[1, 1:]))
+        x = np.zeros((3 * c1 + 1, n))
+        x[-1] = 1.0
+        self._xs, self._conv1 = x, x[c1:2 * c1]
+        self._x_moves = ((x[:c1, 1:], x[c1:2 * c1, :-1]), (x[2 * c1:3 * c1, :-1],
+                                                           x[c1:2 * c1, 1:]))
+        self._conv2 = np.zeros((c2, n))
+        pooled = np.zeros(c2 + 1)  # [max_t relu(conv2); 1]
+        pooled[-1] = 1.0
+        self._pooled, self._pooled_c = pooled, pooled[:c2]
+
+    def __call__(self, window: np.ndarray) -> float:
+        self.inputs(window, self._x)
+        copyto, dot, maximum = np.copyto, np.dot, np.maximum
+        for to, source in self._z_moves:
+            copyto(to, source)
+        conv1 = self._conv1
+        dot(self._w1, self._z, conv1)
+        maximum(conv1, 0.0, out=conv1)
+        for to, source in self._x_moves:
+            copyto(to, source)
+        conv2, pooled = self._conv2, self._pooled_c
+        dot(self._w2, self._xs, conv2)
+        maximum.reduce(conv2, axis=1, out=pooled)
+        maximum(pooled, 0.0, out=pooled)
+        return self._output(self._head, self._pooled)
 
 
 def _read(path: str | Path, expected: str) -> dict[str, Any]:
