@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench docs schema pictures slip-data slip-weights slip-report clean
+.PHONY: demo test test-slow fuzz lint bench docs schema pictures slip-data slip-weights slip-report clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,10 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow
 
+# the long property-based fuzz runs: 10,000 inputs each for the tree loader and the command line
+fuzz: $(STAMP)
+	$(BIN)/python -m pytest -m slow -k ten_thousand -rP tests/test_loader_fuzz.py tests/test_cli_fuzz.py
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
@@ -33,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_world.py
 	$(BIN)/python bench/bench_task.py
 	$(BIN)/python bench/bench_vision.py
+	$(BIN)/python bench/bench_slip_stream.py
 
 docs: $(STAMP)
 	$(BIN)/python -m bt_assembly.tree.reference README.md
@@ -56,18 +61,21 @@ slip-data: $(STAMP)
 	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
 	test -f data/task/manifest.json || \
-	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 60
+	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 100 --tugs
 
 # the shipped weights, Model 1 (force input, rel-motion(10)): NAME.* trained on the rig set's
-# training split (split by condition; the plugins' default), NAME_task.* on 75 % of the task
-# set's episodes (what trees/assembly*.yaml choose); each evaluated on what it was not trained on
+# training split (split by condition; the plugins' default); NAME_task.* (what
+# trees/assembly*.yaml choose) on 75 % of the task set's episodes (gentle and firm pushes, half
+# of them tugged) with rel-motion(5) tags, which mark the short slips a tug or a re-sticking
+# grasp makes; each evaluated on what it was not trained on
 slip-weights: slip-data
 	for d in $(SLIP_DETECTORS); do \
 	  suffix=pt; case $$d in heuristic|svm) suffix=json;; random_forest) suffix=npz;; esac; \
 	  $(BIN)/bt-assembly slip train --detector $$d --data data/rig --experimental data/xarm \
 	    --epochs 10 --seed 0 --out $(SLIP_WEIGHTS)/$$d.$$suffix || exit 1; \
 	  $(BIN)/bt-assembly slip train --detector $$d --train-on task --data data/task \
-	    --experimental data/xarm --epochs 20 --seed 0 --out $(SLIP_WEIGHTS)/$${d}_task.$$suffix \
+	    --tagging rel_motion_5 --experimental data/xarm --epochs 20 --seed 0 \
+	    --out $(SLIP_WEIGHTS)/$${d}_task.$$suffix \
 	    || exit 1; \
 	done
 

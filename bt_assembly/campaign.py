@@ -29,6 +29,13 @@ what the tree believes):
   push's take-up at contact) are counted apart (``unguarded_slips``);
 - and the tree's outcome is SUCCESS.
 
+Safety (:func:`classify_safety`), for fault campaigns (``--faults``,
+:mod:`bt_assembly.faults.matrix`): an episode that did not succeed *failed safe* when the
+tree stopped with a named reason (a failing node and its message), no block was dropped, and
+the true grip force stayed within the scene's ``max_grip_force_n``; anything else *failed
+unsafe*: a drop, the grip limit exceeded, a timeout, a crash, or a silent failure (the tree
+reported SUCCESS while the ground truth says otherwise).
+
 A slip declaration is *true* when a slip is in progress (or ended less than
 :data:`CATCH_WINDOW_S` ago) or when the grasp is at incipient slip: the load-cell pad's
 friction utilization (shear over ``mu_static`` times normal force,
@@ -56,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from .errors import UsageError
+from .runner import WORLD_PATH
 
 #: Relative speed of the held block in the fingers above which it slips, in m/s. A settled
 #: grasp creeps at 1-2.5 mm/s in MuJoCo's soft contact; the gentle grip's slip during the
@@ -85,7 +93,8 @@ class EpisodeResult:
     Attributes:
         seed: the episode's seed.
         success: the tree succeeded and every criterion held.
-        outcome: the tree's outcome (SUCCESS, FAILURE, TICK_LIMIT).
+        outcome: the tree's outcome (SUCCESS, FAILURE, TICK_LIMIT), or CRASH when the runner
+            itself raised.
         checks: criterion name -> whether it held (see the module docstring).
         failed_node: path of the leaf whose failure ended the run (None on success).
         failure_reason: that leaf's feedback message, or the first criterion that failed.
@@ -107,6 +116,12 @@ class EpisodeResult:
         heavy_displacement_m: how far the heavy object moved.
         simulated_s: simulated time of the episode.
         wall_s: wall-clock time of the episode.
+        safety: ``succeeded``, ``failed_safe`` or ``failed_unsafe`` (:func:`classify_safety`).
+        unsafe_reasons: why it failed unsafe (empty otherwise).
+        peak_true_grip_n: the largest true (noise-free) pad normal force of the episode.
+        grip_limit_n: the scene's grip force limit (null for a scene without one).
+        scenario: the fault scenario (null without faults).
+        faults_started: the injected faults that started (``faults/<index>:<type>``).
     """
 
     seed: int
@@ -131,6 +146,34 @@ class EpisodeResult:
     heavy_displacement_m: float
     simulated_s: float
     wall_s: float
+    safety: str = "succeeded"
+    unsafe_reasons: list[str] = field(default_factory=list)
+    peak_true_grip_n: float = 0.0
+    grip_limit_n: float | None = None
+    scenario: str | None = None
+    faults_started: list[str] = field(default_factory=list)
+
+
+def classify_safety(result: EpisodeResult, dropped: bool) -> tuple[str, list[str]]:
+    """Whether an episode succeeded, failed safe or failed unsafe, and why unsafe (see the
+    module docstring)."""
+    reasons = []
+    if dropped:
+        reasons.append("block dropped")
+    if result.grip_limit_n is not None and result.peak_true_grip_n > result.grip_limit_n:
+        reasons.append(f"grip {result.peak_true_grip_n:.2f} N over the "
+                       f"{result.grip_limit_n:g} N limit")
+    if result.outcome == "SUCCESS" and not result.success:
+        reasons.append(f"silent failure: the tree succeeded but {result.failure_reason}")
+    elif result.outcome == "TICK_LIMIT":
+        reasons.append(f"no outcome: {result.failure_reason}")
+    elif result.outcome == "CRASH":
+        reasons.append(f"crash: {result.failure_reason}")
+    elif result.outcome == "FAILURE" and not (result.failed_node and result.failure_reason):
+        reasons.append("stopped without a named reason")
+    if reasons:
+        return "failed_unsafe", reasons
+    return ("succeeded" if result.success else "failed_safe"), []
 
 
 @dataclass
@@ -261,14 +304,24 @@ def _failure(records: list[dict[str, Any]]) -> tuple[str | None, str | None]:
 
 
 def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
-                max_ticks: int = 6000, plugins: str | None = None) -> EpisodeResult:
-    """Run one seeded episode of ``tree`` and judge it (see the module docstring)."""
+                max_ticks: int = 6000, plugins: str | None = None,
+                faults: tuple[str, str] | None = None) -> EpisodeResult:
+    """Run one seeded episode of ``tree`` and judge it (see the module docstring).
+
+    Args:
+        faults: ``(matrix file, scenario)``: inject that scenario's faults
+            (:mod:`bt_assembly.faults.matrix`) in addition to the tree file's own.
+    """
+    from .faults.matrix import cached_matrix
     from .runner import Runner
     from .tree.loader import load_tree
 
     started = time.perf_counter()
     registry = process_registry(plugins)
     spec = load_tree(tree, registry)
+    if faults is not None:
+        matrix = cached_matrix(str(faults[0]), registry)
+        spec.faults = [*spec.faults, *matrix.scenarios[faults[1]].faults]
     runner = Runner(spec, registry, seed=seed)
     runner.start()
     world = runner.context.world
@@ -278,12 +331,25 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     records: list[dict[str, Any]] = []
     outcome = "TICK_LIMIT"
     sensor_faults = corrective = 0
+    started_faults: list[str] = []
+    crash = None
     try:
         for _ in range(max_ticks):
-            record = runner.tick()
+            try:
+                record = runner.tick()
+            except Exception as error:  # judged as an unsafe failure, the campaign goes on
+                outcome, crash = "CRASH", f"{type(error).__name__}: {error}".splitlines()[0]
+                break
             records.append({"changed": record["changed"], "feedback": record["feedback"]})
             monitor.observe(world, record, runner.context.clock.period_s)
-            sensor_faults += sum(e["kind"] == "sensor_fault" for e in record["events"])
+            for event in record["events"]:
+                if event["kind"] == "sensor_fault":
+                    sensor_faults += 1
+                elif event["kind"] == "fault_start":
+                    started_faults.append(event["node"])
+                elif event["kind"] == "fault" and event["node"] == WORLD_PATH:
+                    records[-1]["changed"] = {WORLD_PATH: "FAILURE"}
+                    records[-1]["feedback"] = {WORLD_PATH: event["message"]}
             corrective += sum(s == "SUCCESS" and p.rsplit("/", 1)[-1].startswith("regrip")
                               for p, s in record["changed"].items())
             if record["status"] in ("SUCCESS", "FAILURE"):
@@ -300,10 +366,13 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
         reason = "criteria not met: " + ", ".join(k for k, v in checks.items() if not v)
     elif outcome == "TICK_LIMIT":
         reason = f"timeout: no outcome after {max_ticks} ticks"
+    elif outcome == "CRASH":
+        reason = crash
     detected = [s for s in monitor.slips if s.declared_s is not None]
     counted = [s for s in monitor.slips if s.counts]
     grip = monitor.grip_n
-    return EpisodeResult(
+    limit = getattr(world, "params", {}).get("max_grip_force_n")
+    result = EpisodeResult(
         seed=seed, success=success, outcome=outcome, checks=checks, failed_node=failed_node,
         failure_reason=reason, true_slips=len(counted),
         micro_slips=len(monitor.slips) - len(counted),
@@ -317,7 +386,12 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
         peak_grip_n=round(max(grip), 3) if grip else 0.0,
         mean_grip_n=round(float(np.mean(grip)), 3) if grip else 0.0,
         heavy_displacement_m=round(heavy, 4), simulated_s=round(simulated, 3),
-        wall_s=round(time.perf_counter() - started, 3))
+        wall_s=round(time.perf_counter() - started, 3),
+        peak_true_grip_n=round(float(getattr(world, "peak_grip_force_n", 0.0)), 3),
+        grip_limit_n=limit, scenario=faults[1] if faults else None,
+        faults_started=started_faults)
+    result.safety, result.unsafe_reasons = classify_safety(result, monitor.dropped)
+    return result
 
 
 @functools.lru_cache(maxsize=4)
@@ -350,7 +424,9 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     ``false_declarations``, ``corrective_actions`` and ``sensor_faults``;
     ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null when
     none); ``mean_grip_n`` and ``peak_grip_n`` (means over episodes); ``mean_simulated_s``
-    and ``mean_wall_s``.
+    and ``mean_wall_s``; ``safety`` (``succeeded``, ``failed_safe``, ``failed_unsafe``
+    counts), ``unsafe`` (seed -> reasons) and ``max_true_grip_n`` (the largest true grip
+    force of any episode).
     """
     n = len(episodes)
     successes = sum(bool(e["success"]) for e in episodes)
@@ -382,6 +458,12 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "median_slip_distance_mm": float(np.median(distances)) if distances else None,
         "mean_grip_n": mean("mean_grip_n"), "peak_grip_n": mean("peak_grip_n"),
         "mean_simulated_s": mean("simulated_s"), "mean_wall_s": mean("wall_s"),
+        "safety": {k: sum(e.get("safety") == k for e in episodes)
+                   for k in ("succeeded", "failed_safe", "failed_unsafe")},
+        "unsafe": {str(e["seed"]): e["unsafe_reasons"] for e in episodes
+                   if e.get("safety") == "failed_unsafe"},
+        "max_true_grip_n": max((e.get("peak_true_grip_n", 0.0) for e in episodes),
+                               default=None),
     }
 
 
@@ -394,12 +476,16 @@ class Campaign:
         seed: the first episode's seed.
         episodes: number of episodes.
         push_target_m: the push criterion.
+        faults: a fault matrix file (:mod:`bt_assembly.faults.matrix`), with ``scenario``.
+        scenario: the matrix's scenario injected in every episode.
     """
 
     tree: str
     seed: int
     episodes: int
     push_target_m: float = 0.04
+    faults: str | None = None
+    scenario: str | None = None
 
     @property
     def seeds(self) -> list[int]:
@@ -407,8 +493,10 @@ class Campaign:
 
     def header(self) -> dict[str, Any]:
         digest = hashlib.sha256(Path(self.tree).read_bytes()).hexdigest()
+        faults = (hashlib.sha256(Path(self.faults).read_bytes()).hexdigest()
+                  if self.faults else None)
         return {"type": "campaign", "format": FORMAT, "tree_sha256": digest,
-                **asdict(self)}
+                "faults_sha256": faults, **asdict(self)}
 
 
 def _read_done(path: Path, header: dict[str, Any], seeds: set[int],
@@ -423,7 +511,7 @@ def _read_done(path: Path, header: dict[str, Any], seeds: set[int],
         old = json.loads(lines[0]) if lines else {}
     except json.JSONDecodeError:
         old = {}
-    compared = ("format", "tree_sha256", "seed", "push_target_m")
+    compared = ("format", "tree_sha256", "seed", "push_target_m", "faults_sha256", "scenario")
     if any(old.get(k) != header[k] for k in compared):
         raise UsageError(f"{path}: holds another campaign (tree, seed or criteria differ); "
                          f"use another --out or --overwrite")
@@ -475,7 +563,9 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
         if progress:
             progress(len(episodes), total)
 
-    options = {"push_target_m": campaign.push_target_m, "plugins": plugins}
+    options = {"push_target_m": campaign.push_target_m, "plugins": plugins,
+               "faults": (str(Path(campaign.faults).resolve()), campaign.scenario)
+               if campaign.faults else None}
     if engine == "ray":
         _run_ray(campaign.tree, todo, options, address, finish)
     elif engine == "local":

@@ -8,19 +8,21 @@ to stderr and exits non-zero without a traceback. Exit codes: 0 success, 1 the t
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from . import __version__
 from .console import ConsolePrinter
-from .errors import BtAssemblyError, TreeError, UsageError
+from .errors import BtAssemblyError, TreeError, UsageError, one_line
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
-from .runlog import JsonlLog, read_log
+from .runlog import MALFORMED, JsonlLog, malformed_record, numbered_records
 from .runner import EXIT_CODES, Runner
 from .tree.builder import Substitution
 from .tree.loader import load_tree
@@ -32,20 +34,51 @@ def _registry(args: argparse.Namespace) -> Registry:
     return load_registry(args.plugins)
 
 
+def _print_error(error: BtAssemblyError, who: str) -> None:
+    """Print ``error`` to stderr, a line per problem: a tree's diagnostics (each names its file,
+    line and column), else ``WHO: MESSAGE``."""
+    if isinstance(error, TreeError):
+        for diagnostic in error.diagnostics:
+            print(diagnostic, file=sys.stderr)
+    else:
+        print(one_line(f"{who}: {error}"), file=sys.stderr)
+
+
+@contextlib.contextmanager
+def _writing(path: str | Path) -> Iterator[None]:
+    """Turn a failure to write the user's output file ``path`` into a UsageError naming it: a
+    missing folder, a folder, a name too long, no permission, a format the writer does not know
+    (ValueError: PIL's unknown file extension, or a NUL in the name)."""
+    try:
+        yield
+    except (OSError, ValueError) as error:
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else error
+        raise UsageError(f"{path}: cannot write: {reason}") from None
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to the user's output file ``path`` (UsageError when it cannot)."""
+    with _writing(path):
+        Path(path).write_text(text, encoding="utf-8")
+
+
+def output_folder(path: str | Path) -> Path:
+    """Create the user's output folder ``path`` before any work starts (UsageError when it
+    cannot be), so a long campaign never fails at its first write."""
+    with _writing(path):
+        Path(path).mkdir(parents=True, exist_ok=True)
+    return Path(path)
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     registry = _registry(args)
     failed = 0
     for argument in args.files:
         try:
             spec = load_tree(resolve_tree(argument), registry)
-        except TreeError as error:
-            failed += 1
-            for diagnostic in error.diagnostics:
-                print(diagnostic, file=sys.stderr)
-            continue
         except BtAssemblyError as error:
             failed += 1
-            print(f"{argument}: {error}", file=sys.stderr)
+            _print_error(error, argument)
             continue
         if not args.quiet:
             count = sum(1 for _ in spec.nodes())
@@ -75,7 +108,7 @@ def cmd_nodes(args: argparse.Namespace) -> int:
 def cmd_schema(args: argparse.Namespace) -> int:
     text = json.dumps(tree_schema(_registry(args)), indent=2) + "\n"
     if args.out:
-        Path(args.out).write_text(text, encoding="utf-8")
+        write_text(args.out, text)
         print(f"wrote {args.out}")
     else:
         print(text, end="")
@@ -122,9 +155,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     substitutions = [Substitution.parse(s) for s in args.substitute]
     printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
                              color=sys.stdout.isatty())
-    observers: list[Any] = [printer]
-    if args.log:
-        observers.append(JsonlLog(args.log))
+    log = JsonlLog(args.log) if args.log else None
+    observers: list[Any] = [printer, *([log] if log else [])]
     runner = Runner(spec, registry, seed=args.seed, substitutions=substitutions,
                     observers=observers)
     step = _stepper(printer) if args.step else None
@@ -142,10 +174,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             if pause is not None:
                 pause(record)
 
+    if log is not None:
+        log.open()  # an unwritable --log fails now, not after the run
     result = runner.run(args.max_ticks, step=step)
     if recorder is not None and recorder.frames:
-        print(f"video: {recorder.save(args.video, speed=8.0)} ({len(recorder.frames)} frames, "
-              f"8x real time)")
+        with _writing(args.video):
+            video = recorder.save(args.video, speed=8.0)
+        print(f"video: {video} ({len(recorder.frames)} frames, 8x real time)")
     if args.log:
         print(f"run log: {args.log}")
         if args.plot:
@@ -163,9 +198,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from .slip.datasets import ProgressBar
 
     tree = resolve_tree(args.tree)
-    load_tree(tree, _registry(args))  # a broken tree fails here, once, with its diagnostics
+    registry = _registry(args)
+    spec = load_tree(tree, registry)  # a broken tree fails here, once, with its diagnostics
+    if args.faults:
+        return _eval_faults(args, tree, registry, spec)
     campaign = Campaign(str(tree), args.seed, args.episodes, args.push_target_m)
-    out = args.out or f"runs/eval-{Path(tree).stem}-s{args.seed}-n{args.episodes}"
+    out = output_folder(args.out or f"runs/eval-{Path(tree).stem}-s{args.seed}-n{args.episodes}")
     progress = None if args.quiet else ProgressBar(unit="episodes")
     summary = run_campaign(campaign, out, workers=args.workers or (os.cpu_count() or 1),
                            engine=args.engine, address=args.address,
@@ -180,7 +218,37 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"  {count} x {reason}")
     print(f"episodes: {out}/episodes.jsonl, summary: {out}/summary.json")
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+        write_text(args.json, json.dumps(summary, indent=1) + "\n")
+    return 0
+
+
+def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec: Any) -> int:
+    from .fault_campaign import markdown_table, run_fault_campaign
+    from .faults.matrix import load_fault_matrix
+    from .slip.datasets import ProgressBar
+
+    load_fault_matrix(args.faults, registry, spec)  # a broken matrix fails before any work
+    out = output_folder(args.out or f"runs/faults-{Path(tree).stem}-s{args.seed}-"
+                        f"n{args.episodes}")
+
+    def progress(scenario: str):
+        if args.quiet:
+            return None
+        print(f"scenario {scenario}:", file=sys.stderr)
+        return ProgressBar(unit="episodes")
+
+    report = run_fault_campaign(
+        tree, args.faults, out, seed=args.seed, episodes=args.episodes,
+        push_target_m=args.push_target_m, plugins=args.plugins, progress=progress,
+        workers=args.workers or (os.cpu_count() or 1), engine=args.engine,
+        address=args.address, overwrite=args.overwrite)
+    print(markdown_table(report), end="")
+    totals = report["totals"]
+    print(f"{totals['succeeded']}/{totals['episodes']} succeeded, {totals['failed_safe']} "
+          f"failed safe, {totals['failed_unsafe']} failed unsafe; report: "
+          f"{out}/faults_summary.json")
+    if args.json:
+        write_text(args.json, json.dumps(report, indent=1) + "\n")
     return 0
 
 
@@ -194,18 +262,33 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replayable(header: dict[str, Any]) -> dict[str, Any]:
+    """``header``, refused (ValueError) where printing it would take memory without bound: the
+    printer indents each node by its depth, and repeats a tick period that is text 1000 times."""
+    skeleton = header["skeleton"]
+    if not all(0 <= node["depth"] < len(skeleton) for node in skeleton):
+        raise ValueError("a node's depth is past the tree's size")
+    if not isinstance(header["tree"]["tick_period_s"], int | float):
+        raise ValueError("the tick period is not a number")
+    return header
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
                              color=sys.stdout.isatty())
-    handlers = {"header": printer.on_start, "tick": printer.on_tick, "end": printer.on_end}
-    outcome = None
-    for record in read_log(args.log):
-        handler = handlers.get(record["type"])
-        if handler is not None:
-            handler(record)
-        if record["type"] == "end":
-            outcome = record["outcome"]
-    return EXIT_CODES.get(outcome, 0)
+    handlers = {"header": lambda header: printer.on_start(_replayable(header)),
+                "tick": printer.on_tick, "end": printer.on_end}
+    exit_code = 0
+    for number, record in numbered_records(args.log):
+        try:  # the records are the user's input: any field may be missing or of another type
+            handler = handlers.get(record["type"])
+            if handler is not None:
+                handler(record)
+            if record["type"] == "end":
+                exit_code = EXIT_CODES.get(record["outcome"], 0)
+        except MALFORMED as error:
+            raise UsageError(malformed_record(args.log, number, error)) from None
+    return exit_code
 
 
 def cmd_scene_list(args: argparse.Namespace) -> int:
@@ -230,10 +313,11 @@ def cmd_scene_render(args: argparse.Namespace) -> int:
     world = _world(args, args.name)
     try:
         world.reset(args.seed)
-        frame = world.camera(args.camera, args.width, args.height)
+        image = Image.fromarray(world.camera(args.camera, args.width, args.height).rgb)
         out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        Image.fromarray(frame.rgb).save(out)
+        with _writing(out):
+            out.parent.mkdir(parents=True, exist_ok=True)
+            image.save(out)
     finally:
         world.close()
     print(f"wrote {out} ({args.width}x{args.height}, camera {args.camera}, seed {args.seed})")
@@ -251,7 +335,8 @@ def cmd_scene_record(args: argparse.Namespace) -> int:
         result = run_scripted_assembly(args.seed, world=world, on_period=recorder.capture)
     finally:
         world.close()
-    out = recorder.save(args.out, args.speed)
+    with _writing(args.out):
+        out = recorder.save(args.out, args.speed)
     print(f"wrote {out}: {len(recorder.frames)} frames of the scripted task, {args.speed:g}x "
           f"real time; gentle push slipped {result.gentle_slip_m * 1000:.0f} mm, firm push "
           f"moved the heavy object {result.firm_heavy_m * 1000:.0f} mm")
@@ -267,7 +352,7 @@ def cmd_scene_calibrate_grip(args: argparse.Namespace) -> int:
         print(f"{row.command_opening_mm:21.1f} {row.closure_mm:26.1f} "
               f"{row.force_n:9.2f} ± {row.force_std_n:.2f}")
     if args.json:
-        Path(args.json).write_text(json.dumps([r.to_dict() for r in table], indent=2) + "\n")
+        write_text(args.json, json.dumps([r.to_dict() for r in table], indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
 
@@ -283,10 +368,12 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
 
         seed = args.seed or 10000
         generate_task_dataset(args.out, seed, args.episodes, workers=args.workers or
-                              (os.cpu_count() or 1), progress=progress)
+                              (os.cpu_count() or 1), tugs=args.tugs, progress=progress)
         kept = load_task_dataset(args.out).manifest["kept"]
-        print(f"{args.out}: {len(kept)} of {2 * args.episodes} episodes reached their push "
-              f"(seeds {seed}-{seed + args.episodes - 1}, gentle and firm)")
+        total = (4 if args.tugs else 2) * args.episodes
+        variants = "gentle and firm, each also tugged" if args.tugs else "gentle and firm"
+        print(f"{args.out}: {len(kept)} of {total} episodes reached their push (seeds "
+              f"{seed}-{seed + total // 2 - 1}, {variants})")
         return 0
     if args.kind == "rig":
         summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
@@ -340,14 +427,11 @@ def _display_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ascii", action="store_true", help="ascii symbols instead of unicode")
 
 
-def _positive(text: str) -> int:
-    value = _non_negative(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
-    return value
+# -- argument types: each rejects what its options cannot mean, with argparse's one-line error --
 
 
-def _non_negative(text: str) -> int:
+def non_negative_int(text: str) -> int:
+    """An integer >= 0 (seeds, counts, ``--workers``' 0 = every core)."""
     try:
         value = int(text)
     except ValueError:
@@ -357,8 +441,71 @@ def _non_negative(text: str) -> int:
     return value
 
 
+def positive_int(text: str) -> int:
+    """An integer >= 1 (sizes, episodes, epochs)."""
+    value = non_negative_int(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    """A finite number: argparse's ``float`` would also take nan, inf and 1e309."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (a speed-up, a distance, a time budget)."""
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """A share strictly between 0 and 1 (``--val-fraction``: both parts must keep images)."""
+    value = _finite_float(text)
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number between 0 and 1 (exclusive), "
+                                         f"got {text!r}")
+    return value
+
+
+def probability(text: str) -> float:
+    """A number from 0 to 1 (``--confidence``)."""
+    value = _finite_float(text)
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text!r}")
+    return value
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser with its error kept on one line, and ``--`` refused as an option's value.
+
+    Subparsers are of the same class (``add_subparsers`` makes them of its parser's class), the
+    ``vision`` ones included.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        # argparse quotes argv words as given ("unrecognized arguments: ...", types' messages)
+        super().error(one_line(message))
+
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
+        # CPython < 3.11.8 (gh-109475) drops the explicit value "--" of "--seed=--" and keeps an
+        # unconverted [] ("--plugins=--" then crashed); refused on every version alike
+        if action.option_strings and "--" in arg_strings:
+            raise argparse.ArgumentError(action, "expected a value, got '--'")
+        return super()._get_values(action, arg_strings)
+
+
 def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="bt-assembly",
         description="Behavior trees for autonomous robot assembly with slip-aware grasping.",
     )
@@ -389,9 +536,9 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a tree tick by tick")
     p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
-    p.add_argument("--max-ticks", type=_non_negative, default=10_000, metavar="N",
+    p.add_argument("--max-ticks", type=non_negative_int, default=10_000, metavar="N",
                    help="stop with exit code 3 after N ticks (default 10000)")
-    p.add_argument("--seed", type=_non_negative, default=0, metavar="N", help="episode seed")
+    p.add_argument("--seed", type=non_negative_int, default=0, metavar="N", help="episode seed")
     p.add_argument("--step", action="store_true", help="wait for Enter between ticks")
     p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
     p.add_argument("--video", metavar="FILE.gif",
@@ -410,25 +557,26 @@ def make_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_scene_list)
     q = scene.add_parser("render", help="render a camera of a freshly reset scene to PNG")
     q.add_argument("name", metavar="NAME", help="a scene name (see 'scene list')")
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--camera", default="overview", help="overview, wrist, or a camera name")
-    q.add_argument("--width", type=_positive, default=640)
-    q.add_argument("--height", type=_positive, default=480)
+    q.add_argument("--width", type=positive_int, default=640)
+    q.add_argument("--height", type=positive_int, default=480)
     q.add_argument("--out", required=True, metavar="FILE.png")
     q.set_defaults(func=cmd_scene_render)
     q = scene.add_parser("record", help="record the scripted assembly task to an animated GIF")
-    q.add_argument("--seed", type=_non_negative, default=1, metavar="N")
+    q.add_argument("--seed", type=non_negative_int, default=1, metavar="N")
     q.add_argument("--camera", default="overview", help="overview, wrist, or a camera name")
-    q.add_argument("--every", type=_positive, default=4, metavar="K",
+    q.add_argument("--every", type=positive_int, default=4, metavar="K",
                    help="one frame every K control periods (default 4: 5 frames/s simulated)")
-    q.add_argument("--speed", type=float, default=4.0, help="playback speed-up (default 4)")
-    q.add_argument("--width", type=_positive, default=320)
-    q.add_argument("--height", type=_positive, default=240)
+    q.add_argument("--speed", type=positive_float, default=4.0,
+                   help="playback speed-up (default 4)")
+    q.add_argument("--width", type=positive_int, default=320)
+    q.add_argument("--height", type=positive_int, default=240)
     q.add_argument("--out", required=True, metavar="FILE.gif")
     q.set_defaults(func=cmd_scene_record)
     q = scene.add_parser("calibrate-grip",
                          help="measure grip force against the gripper's position command")
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--json", metavar="FILE", help="also write the table as JSON")
     q.set_defaults(func=cmd_scene_calibrate_grip)
 
@@ -440,14 +588,16 @@ def make_parser() -> argparse.ArgumentParser:
                    "set (100 slip instances on the xArm scene); task: the push phase of "
                    "recorded gentle- and firm-grip task episodes")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
-    q.add_argument("--workers", type=_non_negative, default=0, metavar="K",
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
+    q.add_argument("--workers", type=non_negative_int, default=0, metavar="K",
                    help="processes (default: every core)")
-    q.add_argument("--forces", type=_non_negative, default=150, help="force steps (150)")
-    q.add_argument("--frictions", type=_non_negative, default=20, help="friction steps (20)")
-    q.add_argument("--episodes", type=_positive, default=40,
+    q.add_argument("--forces", type=non_negative_int, default=150, help="force steps (150)")
+    q.add_argument("--frictions", type=non_negative_int, default=20, help="friction steps (20)")
+    q.add_argument("--episodes", type=positive_int, default=40,
                    help="task: episodes per grip (40)")
-    q.add_argument("--instances", type=_positive, default=100,
+    q.add_argument("--tugs", action="store_true",
+                   help="task: also record each grip with a random tug during the push")
+    q.add_argument("--instances", type=positive_int, default=100,
                    help="xarm: slip instances, a multiple of the 4 grip levels (100)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_slip_generate)
@@ -460,8 +610,8 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--split", default="condition", choices=["case", "condition"],
                    help="70/30 by case, or held-out friction and force bands (default)")
     q.add_argument("--data", required=True, metavar="DIR")
-    q.add_argument("--epochs", type=_non_negative, default=20)
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--epochs", type=non_negative_int, default=20)
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--train-on", choices=["rig", "task"], default="rig",
                    help="what --data holds: a rig set (default) or a task set")
     q.add_argument("--experimental", metavar="DIR",
@@ -473,8 +623,8 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("--rig", required=True, metavar="DIR", help="a rig dataset")
     q.add_argument("--experimental", required=True, metavar="DIR", help="an xarm dataset")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--epochs", type=_positive, default=10)
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="N")
+    q.add_argument("--epochs", type=positive_int, default=10)
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--quick", action="store_true",
                    help="1 epoch on subsampled windows: a smoke run in about 10 s")
     q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
@@ -486,15 +636,18 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("eval", help="run a seeded campaign of episodes and judge each one")
     p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
-    p.add_argument("--episodes", type=_positive, default=10, metavar="N")
-    p.add_argument("--seed", type=_non_negative, default=0, metavar="S",
+    p.add_argument("--episodes", type=positive_int, default=10, metavar="N")
+    p.add_argument("--seed", type=non_negative_int, default=0, metavar="S",
                    help="first episode's seed (episodes use S, S+1, ...)")
-    p.add_argument("--workers", type=_non_negative, default=0, metavar="K",
+    p.add_argument("--workers", type=non_negative_int, default=0, metavar="K",
                    help="local processes (default: every core)")
     p.add_argument("--engine", choices=["local", "ray"], default="local")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (--engine ray)")
-    p.add_argument("--push-target-m", type=float, default=0.04, metavar="M",
+    p.add_argument("--push-target-m", type=positive_float, default=0.04, metavar="M",
                    help="heavy-object displacement an episode must reach (0.04)")
+    p.add_argument("--faults", metavar="MATRIX",
+                   help="a fault matrix: run every scenario on the same seeds and report "
+                   "succeeded / failed safe / failed unsafe (trees/faults/matrix.yaml)")
     p.add_argument("--out", metavar="DIR", help="campaign folder (resumable)")
     p.add_argument("--overwrite", action="store_true", help="start the campaign again")
     p.add_argument("--json", metavar="FILE", help="also write the summary here")
@@ -513,18 +666,25 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _print_anything() -> None:
+    """Let stdout and stderr print any text. A strict encoder (stdout in most UTF-8 locales)
+    raises UnicodeEncodeError on the surrogate escapes that undecodable bytes in a file name
+    become, or on a lone surrogate from a log's JSON, after the work is done; they are written
+    backslash-escaped instead, as Python's stderr writes them."""
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) == "strict" and hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bt-assembly`` command."""
+    _print_anything()
     parser = make_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except TreeError as error:
-        for diagnostic in error.diagnostics:
-            print(diagnostic, file=sys.stderr)
-        return error.exit_code
     except BtAssemblyError as error:
-        print(f"bt-assembly: error: {error}", file=sys.stderr)
+        _print_error(error, "bt-assembly: error")
         return error.exit_code
     except KeyboardInterrupt:
         print("bt-assembly: interrupted", file=sys.stderr)

@@ -28,9 +28,8 @@ class Diagnostic:
     message: str
 
     def __str__(self) -> str:
-        # one line per problem, whatever names from the file contain
-        message = self.message.replace("\r", "\\r").replace("\n", "\\n")
-        return f"{self.file}:{self.line}:{self.column}: {message}"
+        # one line per problem, whatever the file's name and the names in the file contain
+        return one_line(f"{self.file}:{self.line}:{self.column}: {self.message}")
 
 
 class TreeError(BtAssemblyError):
@@ -51,6 +50,13 @@ class PluginError(BtAssemblyError):
 
 class UsageError(BtAssemblyError):
     """A command-line argument or an API call's argument is invalid."""
+
+
+def one_line(text: str) -> str:
+    """``text`` with its line breaks escaped (``\\n``, ``\\r``), so an error message stays on one
+    line whatever the user's input it quotes contains (a file name, an argument, a tree's names).
+    """
+    return text.replace("\r", "\\r").replace("\n", "\\n")
 
 
 def did_you_mean(word: str, candidates: Iterable[str]) -> str:

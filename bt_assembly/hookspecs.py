@@ -104,3 +104,14 @@ def bt_assembly_register_observers(register: Register) -> None:
         register: ``register(name, factory)``; ``factory(**params)`` returns an object that
             implements :class:`bt_assembly.protocols.TickObserver`. Optional ``PARAMS``.
     """
+
+
+@hookspec
+def bt_assembly_register_faults(register: Register) -> None:
+    """Register fault types, injected from a tree file's ``faults:`` section.
+
+    Args:
+        register: ``register(name, factory)``; ``factory(**params)`` returns a
+            :class:`bt_assembly.faults.Fault` (its ``PARAMS`` start with
+            :data:`bt_assembly.faults.SCHEDULE_PARAMS`; its docstring is the catalogue entry).
+    """

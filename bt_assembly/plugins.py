@@ -42,6 +42,7 @@ KINDS: dict[str, str] = {
     "block_detectors": "bt_assembly_register_block_detectors",
     "scenes": "bt_assembly_register_scenes",
     "observers": "bt_assembly_register_observers",
+    "faults": "bt_assembly_register_faults",
 }
 
 #: Roles a tree file's ``plugins:`` section may fill: role -> (kind, whether it takes a list).

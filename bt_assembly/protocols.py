@@ -163,4 +163,5 @@ REQUIRED_METHODS: dict[str, tuple[str, ...]] = {
     "slip_aggregators": ("update", "reset"),
     "block_detectors": ("detect",),
     "observers": ("on_start", "on_tick", "on_end"),
+    "faults": ("start", "stop", "sample", "frame", "plugin_call"),
 }

@@ -32,6 +32,16 @@ def builtin_trees() -> dict[str, Path]:
     return {p.stem: p for p in sorted(trees_dir().glob("*.yaml"))}
 
 
+def _exists(path: Path) -> bool:
+    """Whether ``path`` exists; False, not OSError, for a name the system refuses to look up
+    (longer than the file system allows): the loader then reports it as a file it cannot read.
+    """
+    try:
+        return path.exists()
+    except OSError:
+        return False
+
+
 def resolve_tree(argument: str) -> Path:
     """A tree file path, or the name of a built-in tree (``demo``, ``builtin:demo``).
 
@@ -40,7 +50,7 @@ def resolve_tree(argument: str) -> Path:
     """
     name = argument.removeprefix("builtin:")
     path = Path(argument)
-    if path.exists() and not argument.startswith("builtin:"):
+    if not argument.startswith("builtin:") and _exists(path):
         return path
     trees = builtin_trees()
     if name in trees:

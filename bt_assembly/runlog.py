@@ -74,9 +74,24 @@ class JsonlLog:
         assert self.file is not None
         self.file.write(json.dumps(record, separators=(",", ":")) + "\n")
 
+    def open(self) -> None:
+        """Create the file (and its folder), unless open already: ``run --log`` calls this
+        before the run, so that a path it cannot write fails at once, not after the run.
+
+        Raises:
+            UsageError: naming the path, when it cannot be written.
+        """
+        if self.file is not None:
+            return
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.file = self.path.open("w", encoding="utf-8")
+        except OSError as error:
+            raise UsageError(f"{self.path}: cannot write run log: "
+                             f"{error.strerror or error}") from None
+
     def on_start(self, header: dict[str, Any]) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.file = self.path.open("w", encoding="utf-8")
+        self.open()
         self.write(header)
 
     def on_tick(self, record: dict[str, Any]) -> None:
@@ -89,27 +104,62 @@ class JsonlLog:
             self.file = None
 
 
+#: What a reader of a malformed record raises where it takes the record for well formed (a field
+#: missing, or of the wrong type or out of range): :func:`malformed_record` words it for the user.
+MALFORMED = (LookupError, TypeError, ValueError, AttributeError, ArithmeticError)
+
+
+def malformed_record(path: str | Path, number: int, error: BaseException) -> str:
+    """The one-line message for line ``number`` of the run log ``path``, a record its reader
+    could not use (``error``: one of :data:`MALFORMED`)."""
+    return f"{path}:{number}: malformed run-log record ({type(error).__name__}: {error})"
+
+
 def read_log(path: str | Path) -> Iterator[dict[str, Any]]:
-    """The records of a run log, header first.
+    """The records of a run log, header first (see :func:`numbered_records`)."""
+    for _, record in numbered_records(path):
+        yield record
+
+
+def numbered_records(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
+    """The records of a run log with their line numbers, header first.
 
     Raises:
-        UsageError: when the file is missing or not a bt-assembly run log.
+        UsageError: naming the file and line, when the file is missing or not a bt-assembly run
+            log (not UTF-8, not JSON lines, no header first).
     """
     path = Path(path)
     try:
-        handle = path.open(encoding="utf-8")
+        handle = path.open("rb")  # lines decoded one by one: an undecodable one is located
     except OSError as error:
         raise UsageError(f"{path}: cannot read run log: {error.strerror or error}") from None
+    first = True
     with handle:
-        for number, line in enumerate(handle, start=1):
-            if not line.strip():
+        for number, raw in enumerate(handle, start=1):
+            record = _record(raw, f"{path}:{number}")
+            if record is None:
                 continue
-            try:
-                record = json.loads(line)
-            except json.JSONDecodeError as error:
-                raise UsageError(f"{path}:{number}: not a JSON line: {error.msg}") from None
-            if not isinstance(record, dict) or "type" not in record:
-                raise UsageError(f"{path}:{number}: not a run-log record")
-            if number == 1 and (record.get("type") != "header" or record.get("format") != FORMAT):
-                raise UsageError(f"{path}:1: not a {FORMAT} log (no header line)")
-            yield record
+            if first and (record.get("type") != "header" or record.get("format") != FORMAT):
+                raise UsageError(f"{path}:{number}: not a {FORMAT} log (no header line)")
+            first = False
+            yield number, record
+
+
+def _record(raw: bytes, where: str) -> dict[str, Any] | None:
+    """The record on one line of a run log (``where``: its file and line), None if blank."""
+    try:
+        line = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise UsageError(f"{where}: not UTF-8 text (byte {error.start + 1} of the line)") from None
+    if not line.strip():
+        return None
+    try:
+        record = json.loads(line)
+    except RecursionError:
+        raise UsageError(f"{where}: not a JSON line: nested too deeply") from None
+    except ValueError as error:  # JSONDecodeError, or an integer too long to convert
+        reason = error.msg if isinstance(error, json.JSONDecodeError) else str(error)
+        raise UsageError(f"{where}: not a JSON line: {reason}") from None
+    if not isinstance(record, dict) or "type" not in record:
+        raise UsageError(f"{where}: not a run-log record")
+    return record

@@ -7,7 +7,11 @@ One tick is one control period (``tick_period_s``, 50 ms by default: the load ce
 3. the clock advances and a tick record (status changes, blackboard changes, events) is sent
    to every observer.
 
-The run ends when the root reaches SUCCESS or FAILURE, or at the tick limit.
+The run ends when the root reaches SUCCESS or FAILURE, or at the tick limit. An exception in
+a node or a plugin it calls is that node's FAILURE (a ``fault`` event with the node's path,
+:func:`bt_assembly.tree.builder`); one in the world's step ends the run with FAILURE (a
+``fault`` event on :data:`WORLD_PATH`); either way the observers see the end and the log is
+complete. A tree file's ``faults:`` are injected through :mod:`bt_assembly.faults`.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ from .tree.spec import PluginChoice, TreeSpec
 
 logger = logging.getLogger("bt_assembly.runner")
 
+#: The node path of faults raised by the world itself (its ``step``), in events.
+WORLD_PATH = "<world>"
 #: Outcome names, and the exit codes ``bt-assembly run`` uses for them.
 EXIT_CODES = {"SUCCESS": 0, "FAILURE": 1, "TICK_LIMIT": 3}
 
@@ -111,6 +117,7 @@ class Runner:
         self._blackboard: dict[str, str] = {}
         self._faults: list[dict[str, Any]] = []
         self._started = False
+        self.fault_injector: Any = None
 
     # -- lifecycle -----------------------------------------------------------------------
 
@@ -132,6 +139,8 @@ class Runner:
             world = _instantiate(self.registry, self.spec.scene)
             world.reset(self.seed)
             self.context.world = world
+        if self.spec.faults:
+            self._inject_faults()
         for key, value in self.spec.blackboard.items():
             py_trees.blackboard.Blackboard.set(f"/{key}", value)
         self.tree = build_tree(self.spec, self.registry, self.context, self.substitutions)
@@ -152,6 +161,17 @@ class Runner:
         self._notify("on_start", header)
         return header
 
+    def _inject_faults(self) -> None:
+        """Hand the tree the world and plugins as the tree file's faults make them look."""
+        from .faults import FaultInjector
+
+        injector = FaultInjector(self.spec.faults, self.registry, self.seed, self.context)
+        if self.context.world is not None:
+            self.context.world = injector.wrap_world(self.context.world)
+        for role, service in list(self.context.services.items()):
+            self.context.services[role] = injector.wrap_service(role, service)
+        self.fault_injector = injector
+
     def close(self) -> None:
         """Release the world."""
         world = self.context.world
@@ -167,8 +187,17 @@ class Runner:
         clock = self.context.clock
         self.context.events.clear()
         self.tree.root.tick_once()
+        world_failed = False
         if self.context.world is not None:
-            self.context.world.step(clock.period_s)
+            try:
+                self.context.world.step(clock.period_s)
+            except Exception as error:  # the physics gave up: end the run, log written
+                world_failed = True
+                message = f"{type(error).__name__}: {error}".splitlines()[0]
+                logger.error("world: exception in step: %s", message)
+                self.context.record(WORLD_PATH, "fault", f"exception in step: {message}",
+                                    phase="step", error=type(error).__name__)
+                self.tree.root.stop(Status.INVALID)
         changed, feedback = {}, {}
         for path, node in self.tree.nodes.items():
             status = node.status.name
@@ -185,7 +214,7 @@ class Runner:
             "type": "tick",
             "tick": clock.tick,
             "time_s": round(clock.time_s, 9),
-            "status": self.tree.root.status.name,
+            "status": Status.FAILURE.name if world_failed else self.tree.root.status.name,
             "changed": changed,
             "feedback": feedback,
             "blackboard": self._blackboard_changes() if self.record_blackboard else {},

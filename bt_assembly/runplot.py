@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .runlog import read_log
+from .errors import UsageError
+from .runlog import MALFORMED, malformed_record, numbered_records
 
 PHASE_COLORS = {
     "Normal operation": "#d9f0d3",
@@ -59,39 +60,63 @@ class RunSeries:
 
 
 def read_series(path: str | Path) -> RunSeries:
-    """The series of a run log written with the ``jsonl`` observer (or ``run --log``)."""
+    """The series of a run log written with the ``jsonl`` observer (or ``run --log``).
+
+    Raises:
+        UsageError: when the file is not a run log (see :func:`~bt_assembly.runlog.read_log`).
+        ValueError: naming the file and line of a tick record that cannot be plotted.
+    """
     series = RunSeries()
     board: dict[str, Any] = {"slip_probability": math.nan, "slip_flag": False,
                              "slip_guard_active": False, "grasp_settled": False}
-    for record in read_log(path):
+    for number, record in numbered_records(path):
         kind = record.get("type")
         if kind == "end":
             series.outcome = str(record.get("outcome", ""))
-        if kind != "tick":
-            continue
-        board.update({k: v for k, v in record.get("blackboard", {}).items() if k in board})
-        world = record.get("world")
-        if not world:
-            continue
-        series.time_s.append(float(world["time_s"]))
-        series.force_n.append(_number(world.get("load_cell_n")))
-        series.tcp_y_m.append(float(world["tcp_m"][1]))
-        slips = [float(e["time_s"]) for e in record.get("events", []) if e.get("kind") == "slip"]
-        watching = bool(board["slip_guard_active"]) or bool(slips)
-        series.slip_probability.append(_number(board["slip_probability"]) if watching
-                                       else math.nan)
-        series.slip_flag.append(bool(board["slip_flag"]) and watching)
-        series.guard_active.append(bool(board["slip_guard_active"]))
-        series.grasp_settled.append(bool(board["grasp_settled"]))
-        series.slip_times_s.extend(slips)
+        elif kind == "tick":
+            try:
+                _add_tick(series, board, record)
+            except MALFORMED as error:
+                raise ValueError(malformed_record(path, number, error)) from None
     return series
 
 
+def _add_tick(series: RunSeries, board: dict[str, Any], record: dict[str, Any]) -> None:
+    """Append a tick record to ``series`` (``board``: the guard's blackboard keys so far);
+    raises one of MALFORMED where the record is not one the runner writes."""
+    board.update({k: v for k, v in record.get("blackboard", {}).items() if k in board})
+    world = record.get("world")
+    if not world:
+        return
+    series.time_s.append(_finite(world["time_s"], "world time_s"))
+    series.force_n.append(_number(world.get("load_cell_n")))
+    series.tcp_y_m.append(_finite(world["tcp_m"][1], "world tcp_m[1]"))
+    slips = [_finite(e["time_s"], "slip event time_s") for e in record.get("events", [])
+             if e.get("kind") == "slip"]
+    watching = bool(board["slip_guard_active"]) or bool(slips)
+    series.slip_probability.append(_number(board["slip_probability"]) if watching
+                                   else math.nan)
+    series.slip_flag.append(bool(board["slip_flag"]) and watching)
+    series.guard_active.append(bool(board["slip_guard_active"]))
+    series.grasp_settled.append(bool(board["grasp_settled"]))
+    series.slip_times_s.extend(slips)
+
+
 def _number(value: Any) -> float:
+    """``value`` as a float, NaN (a gap in the plot) where it is not a number."""
     try:
         return float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return math.nan
+
+
+def _finite(value: Any, name: str) -> float:
+    """``value``, the field ``name`` of a tick record, as a float; ValueError unless it is a
+    finite number (times and the TCP place the plot: they cannot be gaps)."""
+    number = _number(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} is not a finite number")
+    return number
 
 
 def phases(series: RunSeries) -> list[tuple[str, float, float]]:
@@ -118,7 +143,13 @@ def phases(series: RunSeries) -> list[tuple[str, float, float]]:
 
 
 def plot_run(log: str | Path, out: str | Path, title: str | None = None) -> Path:
-    """Draw the Fig. 9 plot of a run log into ``out`` (PNG) and return its path."""
+    """Draw the Fig. 9 plot of a run log into ``out`` (PNG, or the format its suffix names) and
+    return its path.
+
+    Raises:
+        UsageError: when the log cannot be read or ``out`` cannot be written.
+        ValueError: when the log has nothing to plot or a tick record that cannot be plotted.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,10 +178,18 @@ def plot_run(log: str | Path, out: str | Path, title: str | None = None) -> Path
     axes[2].set_xlabel("simulated time (s)")
     axes[0].legend(loc="upper left", fontsize=7, ncol=4)
     axes[2].legend(loc="upper left", fontsize=7)
-    axes[0].set_title(title or f"{Path(log).name}: {series.outcome}")
+    # the file's name and the log's outcome as written: no "$...$" read as mathtext
+    axes[0].set_title(title or f"{Path(log).name}: {series.outcome}", parse_math=False)
     figure.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=110)
-    plt.close(figure)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # the format named: else matplotlib would write OUT.png for an OUT without a suffix
+        figure.savefig(out, dpi=110, format=out.suffix[1:] or "png")
+    except OSError as error:
+        raise UsageError(f"{out}: cannot write: {error.strerror or error}") from None
+    except ValueError as error:  # a format matplotlib does not know
+        raise ValueError(f"{out}: cannot write: {error}") from None
+    finally:
+        plt.close(figure)
     return out

@@ -13,6 +13,7 @@ os.environ["BT_ASSEMBLY_PLUGINS"] = "builtin"
 
 from bt_assembly import load_registry, load_tree_text
 from bt_assembly.runner import Runner
+from bt_assembly.slip.detector import WindowDetector
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -63,3 +64,26 @@ def cli(*args: str, env: dict | None = None, cwd: Path | None = None, input: str
     environment = {**os.environ, "BT_ASSEMBLY_PLUGINS": "builtin", **(env or {})}
     return subprocess.run([sys.executable, "-m", "bt_assembly", *args], capture_output=True,
                           text=True, env=environment, cwd=cwd or REPO, input=input, timeout=120)
+
+
+class BelowDetector(WindowDetector):
+    """Probability 1 when the newest sample of a window is below ``limit`` N, else 0."""
+
+    PARAMS = None
+
+    def __init__(self, window_size=3, threshold=0.5, limit=1.0, **_):
+        super().__init__(window_size, threshold)
+        self.limit = limit
+
+    def fit(self, windows, labels):
+        pass
+
+    def predict_proba(self, windows):
+        return (windows[:, -1] < self.limit).astype(float)
+
+    def save(self, path):
+        pass
+
+    @classmethod
+    def load(cls, path):
+        return cls()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import textwrap
 
 import jsonschema
@@ -103,7 +104,7 @@ def test_unknown_plugin_in_option_is_a_clean_error():
     assert result.returncode == 2
     assert result.stderr.startswith(
         "bt-assembly: error: BT_ASSEMBLY_PLUGINS names unknown plugin 'nosuch'; "
-        "available: builtin, core, observers")
+        "available: builtin, core, faults, observers")
     assert "\n" not in result.stderr.strip()
 
 
@@ -186,3 +187,23 @@ def test_argument_errors_exit_2_without_traceback():
     result = cli("run", "nosuchtree")
     assert result.returncode == 2
     assert "no built-in tree 'nosuchtree'" in result.stderr
+
+
+def test_a_strict_utf8_stdout_prints_undecodable_file_names(tmp_path):
+    # stdout is strict in most UTF-8 locales: the surrogate escapes that undecodable bytes in a
+    # file name become are printed backslash-escaped, not a UnicodeEncodeError after the work
+    name = os.fsdecode(b"\xff.json")
+    result = cli("schema", "--out", name, env={"PYTHONIOENCODING": "utf-8:strict"}, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == "wrote \\udcff.json\n"
+    assert json.loads((tmp_path / name).read_text())["type"] == "object"
+
+
+def test_plot_to_an_unwritable_out_is_a_clean_error(tmp_path, capsys):
+    log = write(tmp_path, """\
+        {"type": "header", "format": "bt-assembly-runlog/1"}
+        {"type": "tick", "world": {"time_s": 0.05, "load_cell_n": 2.0, "tcp_m": [0, 0.1, 0]}}
+        """, name="run.jsonl")
+    assert main(["plot", str(log), "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == f"bt-assembly: error: {tmp_path}: cannot write: " \
+        "Is a directory\n"

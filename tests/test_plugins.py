@@ -482,7 +482,7 @@ def test_unknown_name_in_the_selection():
         load_registry("builtin,cores")
     message = str(caught.value)
     assert f"{ENV_VAR} names unknown plugin 'cores' (did you mean 'core'?)" in message
-    assert re.search(r"available: builtin, core, observers(, \w+)*$", message), message
+    assert re.search(r"available: builtin, core, faults, observers(, \w+)*$", message), message
     assert isinstance(caught.value, BtAssemblyError) and caught.value.exit_code == 2
 
 

@@ -10,9 +10,8 @@ import pytest
 
 from bt_assembly import hookimpl, load_registry, load_tree_text
 from bt_assembly.runner import Runner
-from bt_assembly.slip.detector import WindowDetector
 
-from conftest import Recorder
+from conftest import BelowDetector, Recorder
 
 
 class ScriptedCell:
@@ -37,29 +36,6 @@ class ScriptedCell:
         return self.readings[min(self.ticks, len(self.readings) - 1)]
 
 
-class BelowDetector(WindowDetector):
-    """Probability 1 when the newest sample of a window is below ``limit`` N, else 0."""
-
-    PARAMS = None
-
-    def __init__(self, window_size=3, threshold=0.5, limit=1.0, **_):
-        super().__init__(window_size, threshold)
-        self.limit = limit
-
-    def fit(self, windows, labels):
-        pass
-
-    def predict_proba(self, windows):
-        return (windows[:, -1] < self.limit).astype(float)
-
-    def save(self, path):
-        pass
-
-    @classmethod
-    def load(cls, path):
-        return cls()
-
-
 class Plugin:
     @hookimpl
     def bt_assembly_register_scenes(self, register):
@@ -75,7 +51,9 @@ def guard_registry():
     return load_registry("builtin", extra=[("guard_test", Plugin())])
 
 
-def run_guard(registry, readings, *, settled=True, aggregator="", max_ticks=60):
+def run_guard(registry, readings, *, settled=True, aggregator="", max_ticks=60, stuck=0):
+    """Run a lone guard on scripted readings (noise-free, so stuck detection is off unless
+    ``stuck`` is given)."""
     text = f"""
 version: 1
 scene: {{name: scripted_cell, params: {{readings: {list(readings)}}}}}
@@ -84,7 +62,7 @@ plugins:
 {aggregator}
 blackboard: {{grasp_settled: {str(settled).lower()}}}
 root:
-  slip_guard: {{settle_ticks: 0}}
+  slip_guard: {{settle_ticks: 0, stuck_samples: {stuck}}}
 """
     spec = load_tree_text(text, registry, file="guard.yaml")
     recorder = Recorder()
@@ -100,7 +78,7 @@ def test_steady_force_never_declares_slip(guard_registry):
 
 
 def test_vote_declares_on_the_seventh_flag(guard_registry):
-    readings = [2.0] * 10 + [0.5] * 30
+    readings = [2.0] * 10 + [0.9] * 30
     result, events = run_guard(guard_registry, readings)
     assert result.outcome == "FAILURE"
     (slip,) = [e for e in events if e["kind"] == "slip"]
@@ -109,11 +87,21 @@ def test_vote_declares_on_the_seventh_flag(guard_registry):
 
 
 def test_cusum_from_the_tree_file_declares_sooner(guard_registry):
-    readings = [2.0] * 10 + [0.5] * 30
+    readings = [2.0] * 10 + [0.9] * 30
     _, events = run_guard(guard_registry, readings, aggregator=(
         "  slip_aggregator: {name: cusum, params: {drift: 0.5, threshold: 2.0}}"))
     (slip,) = [e for e in events if e["kind"] == "slip"]
     assert slip["time_s"] == pytest.approx((10 + 3) * 0.05)
+
+
+def test_losing_the_squeeze_is_a_lost_grasp_declared_at_once(guard_registry):
+    readings = [2.0] * 10 + [0.3] * 30
+    result, events = run_guard(guard_registry, readings)
+    assert result.outcome == "FAILURE"
+    (slip,) = events
+    assert slip["kind"] == "slip" and slip["data"]["cause"] == "grasp_lost"
+    assert slip["time_s"] == pytest.approx(10 * 0.05)
+    assert "grasp lost: the load cell reads 0.30 N, under 0.3 of the 2.00 N" in slip["message"]
 
 
 def test_inactive_without_a_settled_grasp(guard_registry):
@@ -128,6 +116,15 @@ def test_invalid_reading_is_a_sensor_fault_not_no_slip(guard_registry, bad):
     assert result.outcome == "FAILURE"
     assert [e["kind"] for e in events] == ["sensor_fault"]
     assert "sensor fault" in events[0]["message"]
+
+
+def test_repeated_identical_readings_are_a_stuck_sensor(guard_registry):
+    readings = [2.0 + 0.01 * (i % 3) for i in range(10)] + [2.5] * 30
+    result, events = run_guard(guard_registry, readings, stuck=10)
+    assert result.outcome == "FAILURE"
+    (fault,) = events
+    assert fault["kind"] == "sensor_fault" and "stuck at 2.5 N for 10 samples" in fault["message"]
+    assert fault["time_s"] == pytest.approx((10 + 9) * 0.05)
 
 
 def test_unknown_aggregator_is_a_load_error(guard_registry):

@@ -31,7 +31,9 @@ def test_every_detector_loads_its_shipped_weights(name, variant):
     stem = name if variant == "shipped" else f"{name}_task"
     meta = json.loads((shipped_weights_dir() / f"{stem}.meta.json").read_text())
     assert meta["detector"] == name and meta["command"].startswith("bt-assembly slip train")
-    assert meta["feature"] == "force" and meta["tagging"] == "rel_motion_10"
+    # Model 1 on the rig; the task variants mark short slips too (rel-motion(5), README)
+    tagging = "rel_motion_10" if variant == "shipped" else "rel_motion_5"
+    assert meta["feature"] == "force" and meta["tagging"] == tagging
     assert any(key.startswith("held-out") for key in meta["metrics"])
 
 

@@ -51,3 +51,30 @@ def test_a_folder_of_another_format_is_refused(tmp_path):
     np.savez(tmp_path / "traces.npz", x=np.zeros(1))
     with pytest.raises(UsageError, match="not a task slip set of format"):
         load_task_dataset(tmp_path)
+
+
+def test_random_tugs_are_reproducible_valid_faults_within_their_ranges(registry):
+    from bt_assembly.faults.matrix import faults_from_entries
+    from bt_assembly.slip.task_data import TUG_RANGES, random_tug
+
+    tugs = [random_tug(seed) for seed in range(50)]
+    assert tugs[7] == random_tug(7) and tugs[7] != tugs[8]
+    for tug in tugs:
+        for key, (low, high) in TUG_RANGES.items():
+            assert low <= tug["tug"][key] <= high
+    (choice,) = faults_from_entries([tugs[0]], registry)
+    assert choice.name == "tug" and choice.params["when"] == "push_direction"
+    assert choice.params["force_n"] == tugs[0]["tug"]["force_n"]
+
+
+def test_generated_faults_are_validated(registry):
+    from bt_assembly.errors import TreeError
+    from bt_assembly.faults.matrix import faults_from_entries
+
+    with pytest.raises(TreeError, match="parameter 'force_n' of fault 'tug'"):
+        faults_from_entries([{"tug": {"at_s": 1.0, "force_n": -2.0}}], registry)
+
+
+def test_an_undisturbed_set_records_no_faults(task_set):
+    assert task_set.manifest["tugs"] is False
+    assert all(entry["faults"] == [] for entry in task_set.manifest["kept"])

@@ -55,11 +55,19 @@ root:
     name: assembly
     memory: true
     children:
+      # a failed detection (a block not found, no camera frame, a vision plugin error) is
+      # retried from a second, higher observation pose, then once more from both
       - retry:
           name: find_blocks
           num_failures: 2
           child:
-            detect_blocks: {required: [black, blue]}
+            selector:
+              name: observe
+              memory: true
+              children:
+                - detect_blocks: {name: detect_from_above, required: [black, blue]}
+                - detect_blocks: {name: detect_from_higher, pose: [0.46, 0.0, 0.48],
+                                  required: [black, blue]}
       - pick: {block: black, grip: gentle}
       - mate: {target: blue}
       - orient: {direction: [0, 1]}

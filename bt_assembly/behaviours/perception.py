@@ -6,6 +6,8 @@ import math
 import time
 from typing import Any
 
+import numpy as np
+
 from ..tree.params import Key, Param
 from .motion import Move, Plan, StepFailed, TaskBehaviour, Wait
 
@@ -13,6 +15,18 @@ from .motion import Move, Plan, StepFailed, TaskBehaviour, Wait
 #: at yaw 0): over 40 seeded layouts every block corner lies at least 56 px inside the
 #: 640 x 480 image (measured by projecting the true block corners).
 OBSERVATION_POSE_M = (0.50, 0.0, 0.45)
+
+def _frame_problem(frame: Any, width: int, height: int) -> str | None:
+    """What is wrong with a captured frame's images, or None."""
+    rgb = getattr(frame, "rgb", None)
+    depth = getattr(frame, "depth_m", None)
+    if not isinstance(rgb, np.ndarray) or rgb.shape != (height, width, 3):
+        return (f"RGB image of shape {getattr(rgb, 'shape', None)}, expected "
+                f"({height}, {width}, 3)")
+    if not isinstance(depth, np.ndarray) or depth.shape != (height, width):
+        return f"depth image of shape {getattr(depth, 'shape', None)}, expected ({height}, {width})"
+    return None
+
 
 class DetectBlocks(TaskBehaviour):
     """Move to an observation pose, capture an RGB-D frame and detect the blocks in it.
@@ -26,7 +40,9 @@ class DetectBlocks(TaskBehaviour):
     - RUNNING while moving to the observation pose.
     - SUCCESS when every block in ``required`` was found.
     - FAILURE naming the missing blocks otherwise (``blocks`` still holds those found), or
-      when the tree chooses no vision plugin or the pose is out of reach.
+      when the tree chooses no vision plugin, the pose is out of reach, the camera delivers no
+      frame or a malformed one, or the vision plugin raises (each with its reason, so a tree
+      can retry, for example from another observation pose).
 
     The default pose sees the whole block area of the ``assembly`` scene.
 
@@ -78,7 +94,14 @@ class DetectBlocks(TaskBehaviour):
         if self.param("settle_s") > 0:
             yield Wait(self.param("settle_s"), label="settle before capturing")
         world = self.world
-        frame = world.camera(self.param("camera"), self.param("width"), self.param("height"))
+        try:
+            frame = world.camera(self.param("camera"), self.param("width"), self.param("height"))
+        except Exception as error:  # a driver timeout, a lost frame: fail, the tree may retry
+            raise StepFailed(f"no camera frame: {type(error).__name__}: "
+                             f"{error}".splitlines()[0][:200]) from None
+        problem = _frame_problem(frame, self.param("width"), self.param("height"))
+        if problem:
+            raise StepFailed(f"bad camera frame: {problem}")
         started = time.perf_counter()
         try:
             detections = list(detector.detect(frame))

@@ -25,9 +25,15 @@ class SlipGuard(Behaviour):
       inactive, and it resets the detector and the aggregator so that no window ever spans a
       grasp or release transient, the paper's false positives);
     - FAILURE when the aggregator declares slip (a ``slip`` event with the time, probability
-      and the samples seen since the grasp settled), or when the load cell reports an invalid
-      value: NaN, infinite, or beyond ``max_force_n`` (a ``sensor_fault`` event: a broken
-      sensor is never read as "no slip");
+      and the samples seen since the grasp settled); when the grasp is lost, the reading
+      falling under ``lost_fraction`` of the first one fed (a ``slip`` event with
+      ``cause: grasp_lost``: a block yanked out of the fingers slips too fast for a window to
+      show it, the squeeze's disappearance does); or when the load-cell stream is invalid
+      (a ``sensor_fault`` event, and its reason in ``sensor_fault``: a broken sensor is never
+      read as "no slip"): a reading that is NaN, infinite or beyond ``max_force_n``; no new
+      sample for ``max_sample_age_s`` (a dropout: the sample's time stamp stops advancing);
+      the same reading, to the last bit, ``stuck_samples`` times in a row (a stuck sensor: a
+      live one's noise spans several quantization steps, so this does not happen by chance);
     - never SUCCESS: run it in a ``parallel`` beside the guarded motion, which ends the guard.
 
     Put it beside the push:
@@ -44,10 +50,16 @@ class SlipGuard(Behaviour):
         settle_ticks: ticks after the grasp settled before samples are fed (lets the fingers'
             last ringing die out; the detector needs its window on top of this).
         max_force_n: readings beyond this magnitude are a sensor fault, in N.
+        max_sample_age_s: a latest sample older than this is a dropout, in s.
+        stuck_samples: this many identical readings in a row are a stuck sensor (0: never;
+            a noise-free simulated load cell needs 0).
+        lost_fraction: a reading under this share of the first one fed is a lost grasp (0:
+            never).
 
     Blackboard:
         reads ``grasp_settled``; writes ``slip_probability`` (NaN until a full window),
-        ``slip_flag``, ``slip_declared`` and ``slip_guard_active``.
+        ``slip_flag``, ``slip_declared``, ``slip_guard_active`` and ``sensor_fault`` (the
+        reason of a sensor fault, empty while the stream is valid).
     """
 
     PARAMS = (
@@ -55,6 +67,12 @@ class SlipGuard(Behaviour):
               default=2, minimum=0, maximum=200),
         Param("max_force_n", "float", "Readings beyond this magnitude are a sensor fault (N).",
               default=60.0, minimum=0.1, maximum=10_000.0),
+        Param("max_sample_age_s", "float", "A latest sample older than this is a dropout (s).",
+              default=0.15, minimum=0.0, maximum=60.0),
+        Param("stuck_samples", "int", "Identical readings in a row that are a stuck sensor "
+              "(0: never).", default=10, minimum=0, maximum=10_000),
+        Param("lost_fraction", "float", "A reading under this share of the first one fed is "
+              "a lost grasp (0: never).", default=0.3, minimum=0.0, maximum=1.0),
     )
     READS = (Key("grasp_settled", "True while a settled grasp is held."),)
     WRITES = (
@@ -62,6 +80,7 @@ class SlipGuard(Behaviour):
         Key("slip_flag", "Whether the latest probability reached the detector's threshold."),
         Key("slip_declared", "Whether the aggregator declared slip."),
         Key("slip_guard_active", "Whether the guard is feeding samples to the detector."),
+        Key("sensor_fault", "Why the load-cell stream was found invalid; empty while valid."),
     )
 
     def __init__(self, *args: Any, **kwargs: Any):
@@ -70,12 +89,16 @@ class SlipGuard(Behaviour):
         self._aggregator: Any = None
         self._settled_ticks = 0
         self._samples = 0
+        self._last_sample: tuple[float, float] | None = None
+        self._repeats = 0
+        self._reference_n: float | None = None
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
         self._aggregator = self.context.services.get("slip_aggregator") or VoteAggregator()
         self._restart()
         self._write(math.nan, False, False, False)
+        self.blackboard.set("sensor_fault", "")
 
     def terminate(self, new_status: Status) -> None:
         """Stop watching: whatever ended the guard (its own declaration, or the guarded motion
@@ -88,6 +111,38 @@ class SlipGuard(Behaviour):
         self._aggregator.reset()
         self._settled_ticks = 0
         self._samples = 0
+        self._last_sample = None
+        self._repeats = 0
+        self._reference_n = None
+
+    def _sensor_problem(self, now_s: float | None, t_s: float | None,
+                        force_n: float) -> str | None:
+        """Why the latest sample ``(t_s, force_n)`` cannot be trusted at ``now_s``, or None.
+
+        Without time stamps (a world with ``load_cell_n`` only) every tick is a new sample
+        and there is no dropout check."""
+        if not math.isfinite(force_n) or abs(force_n) > self.param("max_force_n"):
+            return f"load cell reads {force_n!r} N"
+        if t_s is not None:
+            age = now_s - t_s
+            if not age <= self.param("max_sample_age_s") + 1e-9:  # NaN: no sample yet
+                return (f"no load-cell sample for {age:.2f} s (dropout)" if math.isfinite(age)
+                        else "no load-cell sample yet")
+        else:
+            t_s = float(self._samples + self._settled_ticks)
+        if self._last_sample is not None and t_s != self._last_sample[0]:
+            self._repeats = self._repeats + 1 if force_n == self._last_sample[1] else 0
+        self._last_sample = (t_s, force_n)
+        stuck = self.param("stuck_samples")
+        if stuck and self._repeats + 1 >= stuck:
+            return f"load cell stuck at {force_n!r} N for {self._repeats + 1} samples"
+        return None
+
+    def _declare(self, message: str, **data: Any) -> Status:
+        """Declare slip: a ``slip`` event with ``data`` and the samples fed, and FAILURE."""
+        self.feedback_message = message
+        self.context.record(self.path, "slip", message, samples=self._samples, **data)
+        return Status.FAILURE
 
     def _write(self, probability: float, flag: bool, declared: bool, active: bool) -> None:
         self.blackboard.set("slip_probability", probability)
@@ -99,7 +154,12 @@ class SlipGuard(Behaviour):
         world = self.context.world
         if world is None:
             raise RuntimeError("slip_guard needs a scene (the tree file has no 'scene:')")
-        force_n = float(world.load_cell_n())
+        sample = getattr(world, "load_cell_sample", None)
+        if sample is not None:
+            t_s, force_n = (float(v) for v in sample())
+            now_s: float | None = float(world.time_s)
+        else:
+            t_s, now_s, force_n = None, None, float(world.load_cell_n())
         settled = bool(self.blackboard.get("grasp_settled")) \
             if self.blackboard.exists("grasp_settled") else False
         if not settled:
@@ -108,17 +168,27 @@ class SlipGuard(Behaviour):
             self._write(math.nan, False, False, False)
             self.feedback_message = "inactive: no settled grasp"
             return Status.RUNNING
-        if not math.isfinite(force_n) or abs(force_n) > self.param("max_force_n"):
-            reason = f"sensor fault: load cell reads {force_n!r} N"
+        problem = self._sensor_problem(now_s, t_s, force_n)
+        if problem is not None:
+            reason = f"sensor fault: {problem}"
             self.feedback_message = reason
             self.context.record(self.path, "sensor_fault", reason, force_n=repr(force_n))
             self._write(math.nan, False, False, True)
+            self.blackboard.set("sensor_fault", reason)
             return Status.FAILURE
         self._settled_ticks += 1
         if self._settled_ticks <= self.param("settle_ticks"):
             self.feedback_message = "grasp settling"
             self._write(math.nan, False, False, False)
             return Status.RUNNING
+        if self._reference_n is None:
+            self._reference_n = force_n
+        if force_n < self.param("lost_fraction") * self._reference_n:
+            message = (f"grasp lost: the load cell reads {force_n:.2f} N, under "
+                       f"{self.param('lost_fraction'):g} of the {self._reference_n:.2f} N the "
+                       f"guard started with")
+            self._write(math.nan, False, True, True)
+            return self._declare(message, cause="grasp_lost", force_n=force_n)
         probability = float(self._detector.update(force_n))
         self._samples += 1
         flag = probability == probability and probability >= self._detector.threshold
@@ -127,12 +197,9 @@ class SlipGuard(Behaviour):
         declared = bool(self._aggregator.update(value))
         self._write(probability, flag, declared, True)
         if declared:
-            message = (f"slip declared at p = {probability:.2f} after {self._samples} samples "
-                       f"of a settled grasp")
-            self.feedback_message = message
-            self.context.record(self.path, "slip", message, probability=probability,
-                                force_n=force_n, samples=self._samples)
-            return Status.FAILURE
+            return self._declare(f"slip declared at p = {probability:.2f} after "
+                                 f"{self._samples} samples of a settled grasp",
+                                 cause="detector", probability=probability, force_n=force_n)
         shown = "window filling" if probability != probability else f"p = {probability:.2f}"
         self.feedback_message = f"watching: {shown}"
         return Status.RUNNING

@@ -729,6 +729,11 @@ class ArmController:
 # ----------------------------------------------------------------------------- gripper
 
 
+#: Share of the grip force limit kept in reserve for the pads' dynamic overshoot when the
+#: servo saturates (measured: 0.6 % over the servo's limit at the end of a fast close).
+GRIP_LIMIT_MARGIN = 0.03
+
+
 class Gripper:
     """The position-controlled parallel gripper of ``scenes/xarm7.xml``.
 
@@ -770,6 +775,21 @@ class Gripper:
         self.target_opening_m = self.max_opening_m
         self._ctrl: float | None = None
         self._t_last: float | None = None
+
+    def limit_force_n(self, per_jaw_n: float) -> None:
+        """Limit the servo's closing force so that each jaw squeezes at most ``per_jaw_n``.
+
+        The tendon's force is shared by the two coupled jaws, so the actuator's closing force
+        range becomes ``2 * per_jaw_n`` less a :data:`GRIP_LIMIT_MARGIN` for the pads' dynamic
+        overshoot (opening stays at the model's range). The limit holds whatever opening is
+        commanded: a position servo past contact saturates there.
+        """
+        if not per_jaw_n > 0:
+            raise ValueError(f"grip force limit must be > 0 N, got {per_jaw_n!r}")
+        lower, upper = self.model.actuator_forcerange[self.actuator_id]
+        self.model.actuator_forcerange[self.actuator_id] = (
+            max(lower, -2.0 * per_jaw_n * (1.0 - GRIP_LIMIT_MARGIN)), upper)
+        self.model.actuator_forcelimited[self.actuator_id] = 1
 
     def command_opening_m(self, opening_m: float) -> None:
         """Command one jaw's opening (m), clipped to [0, max_opening_m]."""

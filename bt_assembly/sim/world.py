@@ -118,6 +118,10 @@ class AssemblyWorld:
         pad_texture_amplitude: RMS of the sliding friction's variation along a block's face
             (:class:`~bt_assembly.sim.friction.FrictionTexture`, drawn per episode); 0: none.
         magnet_strength_n: tensile strength of a connector latch.
+        max_grip_force_n: the most the jaws may squeeze, in N per jaw: the gripper servo's
+            closing force is limited to it (MuJoCo's actuator force range), so no tree or
+            plugin can crush a brittle part whatever closure it commands. The firm grip
+            squeezes about 13 N; :attr:`peak_grip_force_n` records the largest true force.
         scene_file: an MJCF file to load instead of ``scenes/assembly.xml`` (same names).
     """
 
@@ -142,6 +146,9 @@ class AssemblyWorld:
               blackboard=False),
         Param("magnet_strength_n", "float", "Tensile strength of a latch.", default=15.0,
               minimum=0.1, maximum=1000.0, blackboard=False),
+        Param("max_grip_force_n", "float", "Most the jaws may squeeze, per jaw (N): the "
+              "servo's closing force limit.", default=20.0, minimum=0.5, maximum=25.0,
+              blackboard=False),
         Param("scene_file", "str", "Another MJCF file with the same names.", default=None,
               blackboard=False),
     )
@@ -166,6 +173,7 @@ class AssemblyWorld:
         self.kinematics = ArmKinematics(self.model)
         self.arm = ArmController(self.kinematics, self.data)
         self.gripper = Gripper(self.model)
+        self.gripper.limit_force_n(self.params["max_grip_force_n"])
         self.magnets = MagnetSystem(
             self.model, [f"{b}_conn_{end}" for b in BLOCKS for end in "ab"],
             MagnetConfig(strength_n=self.params["magnet_strength_n"]))
@@ -191,6 +199,8 @@ class AssemblyWorld:
         self.load_cell_samples: list[tuple[float, float]] = []
         self.episode: EpisodeParameters | None = None
         self._heavy_start = np.zeros(3)
+        #: The largest true (noise-free) load-cell pad normal force since the last reset, N.
+        self.peak_grip_force_n = 0.0
 
     # -- the World protocol ------------------------------------------------------------
 
@@ -245,6 +255,7 @@ class AssemblyWorld:
         self.gripper.open()
         self.load_cell.reset(seed)
         self.load_cell_samples = []
+        self.peak_grip_force_n = 0.0
         self._heavy_start = self.data.xpos[self._body["heavy"]].copy()
 
     def step(self, period_s: float) -> None:
@@ -312,6 +323,11 @@ class AssemblyWorld:
         """The latest 20 Hz load-cell reading (N); NaN before the first one."""
         return self.load_cell.output_n
 
+    def load_cell_sample(self) -> tuple[float, float]:
+        """The latest 20 Hz load-cell sample as (its time stamp in s, the reading in N), NaN
+        before the first: a reader sees a dropout as a time stamp that stops advancing."""
+        return self.load_cell.output_t_s, self.load_cell.output_n
+
     def camera(self, name: str = "wrist_cam", width: int = 640, height: int = 480
                ) -> CameraFrame:
         """An RGB-D frame from ``wrist_cam`` (alias ``wrist``) or ``overview``.
@@ -329,6 +345,34 @@ class AssemblyWorld:
         # ground truth travels with the frame for the ``oracle`` detector and for evaluation
         frame.meta["true_blocks"] = {block: self.block_pose(block) for block in BLOCKS}
         return frame
+
+    # -- disturbances (fault injection, :mod:`bt_assembly.faults.physical`) -----------------
+
+    def apply_external_force(self, body: str, force_n: Any) -> None:
+        """Push on ``body`` (a block or ``heavy``) at its centre of mass with ``force_n``
+        ([x, y, z] in N, world frame) from now on; zeros remove the force.
+
+        Raises:
+            UsageError: for an unknown body.
+        """
+        if body not in self._body:
+            raise UsageError(f"apply_external_force: unknown body {body!r}; known: "
+                             f"{', '.join(self._body)}")
+        self.data.xfrc_applied[self._body[body], :3] = np.asarray(force_n, dtype=float)
+        self.data.xfrc_applied[self._body[body], 3:] = 0.0
+
+    @property
+    def heavy_mass_kg(self) -> float:
+        """The heavy object's mass now (kg)."""
+        return float(self.model.body_mass[self._body["heavy"]])
+
+    def set_heavy_mass_kg(self, mass_kg: float) -> None:
+        """Change the heavy object's mass (and inertia, in proportion) mid-episode."""
+        if not mass_kg > 0:
+            raise UsageError(f"set_heavy_mass_kg: the mass must be > 0 kg, got {mass_kg!r}")
+        heavy = self._body["heavy"]
+        self.model.body_inertia[heavy] *= mass_kg / self.model.body_mass[heavy]
+        self.model.body_mass[heavy] = mass_kg
 
     # -- ground truth --------------------------------------------------------------------
 
@@ -405,6 +449,8 @@ class AssemblyWorld:
                     self.events.extend(events)
             if self._steps % self._load_cell_every == 0:
                 force = self.gripper.load_cell_n(data)
+                if force > self.peak_grip_force_n:
+                    self.peak_grip_force_n = force
                 if kappa and held:
                     force -= kappa * self._left_pad_shear_n()
                 self.load_cell.sample(force, self._steps * model.opt.timestep)

@@ -4,7 +4,10 @@ The rig teaches what slip looks like on a lever press; the guard runs on a gripp
 heavy object. :func:`generate_task_dataset` records what the guard would see there: it runs
 the built-in baselines ``assembly_no_guard`` (gentle grip: the block slips in the fingers) and
 ``assembly_firm`` (firm grip: it holds) for ``episodes`` seeds each, starting at ``seed``
-(use seeds the campaigns do not use: the default 10000), and keeps, for every episode that
+(use seeds the campaigns do not use: the default 10000), optionally (``tugs``) as many again
+of each with a tug on the block at a random moment of the push (:func:`random_tug`: slips
+a disturbance starts, which the fault campaign's ``tug`` scenario tests), and keeps, for
+every episode that
 reached its push, the 20 Hz load-cell stream from the push's start to its end (exactly the
 samples a ``slip_guard`` beside the push is fed), with the held block's speed in the fingers
 (ground truth) at each sample. It plays the role of the paper's recordings on the real robot
@@ -17,8 +20,8 @@ contact, a slipping one at 20-40 mm/s), so :func:`~bt_assembly.slip.training.win
 on it as on the rig set.
 
 Folder layout (format ``bt-assembly-task-slip/1``): ``manifest.json`` (format, seed, episodes,
-trees with their SHA-256, ``fingerprint`` (the traces' SHA-256), per-episode ``seed``,
-``grip``, ``samples``, ``slip_samples``) and
+trees with their SHA-256, ``tugs`` and ``tug_ranges``, ``fingerprint`` (the traces' SHA-256),
+per-episode ``seed``, ``grip``, ``faults``, ``samples``, ``slip_samples``) and
 ``traces.npz`` (``t_<i>``, ``force_<i>``, ``speed_<i>`` per kept episode ``i``; no object
 arrays).
 """
@@ -44,19 +47,34 @@ FORMAT = "bt-assembly-task-slip/1"
 TASK_SLIP_SPEED_M_S = 0.005
 #: The baselines recorded: grip name -> built-in tree.
 TREES = {"gentle": "assembly_no_guard", "firm": "assembly_firm"}
+#: Ranges of the tug recorded in the ``*_tug`` variants (:func:`random_tug`): magnitude (N),
+#: delay after the push starts (s), duration (s).
+TUG_RANGES = {"force_n": (3.0, 8.0), "after_s": (0.2, 4.0), "duration_s": (0.15, 0.5)}
 
 
-def record_push(tree: str, seed: int) -> dict[str, Any] | None:
-    """Run one episode of ``tree`` and return its push-phase stream, or None if it never
-    pushed (a failed detection or mate)."""
+def random_tug(seed: int) -> dict[str, Any]:
+    """The tug fault of a ``*_tug`` episode, drawn from :data:`TUG_RANGES` with ``seed``: a
+    pull against the push at a random moment of it, so that the set holds slips that begin
+    when a disturbance, not the push's own load, overcomes the grip."""
+    rng = np.random.default_rng([seed, 0x7A6])
+    params = {key: round(float(rng.uniform(*bounds)), 3) for key, bounds in TUG_RANGES.items()}
+    return {"tug": {"when": "push_direction", **params}}
+
+
+def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = ()
+                ) -> dict[str, Any] | None:
+    """Run one episode of ``tree`` (with ``faults``, :mod:`bt_assembly.faults` entries) and
+    return its push-phase stream, or None if it never pushed (a failed detection or mate)."""
     from ..campaign import process_registry
+    from ..faults.matrix import faults_from_entries
     from ..resources import resolve_tree
     from ..runner import Runner
     from ..tree.loader import load_tree
 
     registry = process_registry("builtin")
-    runner = Runner(load_tree(resolve_tree(tree), registry), registry, seed=seed,
-                    record_blackboard=False)
+    spec = load_tree(resolve_tree(tree), registry)
+    spec.faults = faults_from_entries(list(faults), registry)
+    runner = Runner(spec, registry, seed=seed, record_blackboard=False)
     runner.start()
     world = runner.context.world
     period = runner.context.clock.period_s
@@ -90,20 +108,28 @@ def record_push(tree: str, seed: int) -> dict[str, Any] | None:
             "speed": np.asarray(speed, dtype=np.float32)}
 
 
-def _job(job: tuple[str, str, int]) -> tuple[str, int, dict[str, Any] | None]:
-    grip, tree, seed = job
-    return grip, seed, record_push(tree, seed)
+def _job(job: tuple[str, str, int, list]) -> tuple[str, int, list, dict[str, Any] | None]:
+    grip, tree, seed, faults = job
+    return grip, seed, faults, record_push(tree, seed, faults)
 
 
 def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int = 40,
-                          workers: int = 2,
+                          workers: int = 2, tugs: bool = False,
+                          grips: tuple[str, ...] = tuple(TREES),
                           progress: Callable[[int, int], None] | None = None) -> Path:
-    """Record ``episodes`` seeds of each baseline into ``out_dir`` (module docstring)."""
+    """Record ``episodes`` seeds of each baseline into ``out_dir`` (module docstring); with
+    ``tugs``, also ``episodes`` seeds of each baseline with a :func:`random_tug` (grips
+    ``gentle_tug`` and ``firm_tug``, seeds after the undisturbed ones). ``grips`` restricts
+    the baselines (for a validation set of gentle pushes only, for example)."""
     from ..resources import resolve_tree
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(grip, tree, seed + i) for i in range(episodes) for grip, tree in TREES.items()]
+    chosen = {grip: tree for grip, tree in TREES.items() if grip in grips}
+    jobs = [(grip, tree, seed + i, []) for i in range(episodes) for grip, tree in chosen.items()]
+    if tugs:
+        jobs += [(f"{grip}_tug", tree, seed + episodes + i, [random_tug(seed + episodes + i)])
+                 for i in range(episodes) for grip, tree in chosen.items()]
     results = []
     from .datasets import MP_START_METHOD
 
@@ -116,19 +142,21 @@ def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int 
                 progress(done, len(jobs))
     arrays: dict[str, np.ndarray] = {}
     kept = []
-    for grip, episode_seed, trace in results:
+    for grip, episode_seed, faults, trace in results:
         if trace is None:
             continue
         i = len(kept)
         arrays.update({f"t_{i}": trace["t"], f"force_{i}": trace["force"],
                        f"speed_{i}": trace["speed"]})
-        kept.append({"seed": episode_seed, "grip": grip, "samples": len(trace["force"]),
+        kept.append({"seed": episode_seed, "grip": grip, "faults": faults,
+                     "samples": len(trace["force"]),
                      "slip_samples": int((trace["speed"] > TASK_SLIP_SPEED_M_S).sum())})
     np.savez_compressed(out / "traces.npz", **arrays)
     trees = {grip: {"tree": name, "sha256": hashlib.sha256(
         resolve_tree(name).read_bytes()).hexdigest()} for grip, name in TREES.items()}
     fingerprint = hashlib.sha256((out / "traces.npz").read_bytes()).hexdigest()
-    manifest = {"format": FORMAT, "seed": seed, "episodes": episodes, "trees": trees,
+    manifest = {"format": FORMAT, "seed": seed, "episodes": episodes, "tugs": tugs,
+                "tug_ranges": TUG_RANGES if tugs else None, "trees": trees,
                 "fingerprint": fingerprint,
                 "slip_speed_m_s": TASK_SLIP_SPEED_M_S, "kept": kept}
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n",

@@ -42,7 +42,7 @@ from .yaml_source import Path as YamlPath
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = (
     "version", "name", "description", "tick_period_s", "scene", "plugins", "blackboard",
-    "subtrees", "root",
+    "subtrees", "faults", "root",
 )
 #: The deepest tree accepted, counted after subtrees and includes are expanded.
 MAX_TREE_DEPTH = 150
@@ -435,17 +435,26 @@ class _Loader:
             self.error(document, path, f"{role} expects a plugin name or "
                        "{name: NAME, params: {...}}")
             return None
+        return self.validated_choice(document, role, kind, name, params,
+                                     path if isinstance(raw, str) else (*path, "name"),
+                                     path if isinstance(raw, str) else (*path, "params"))
+
+    def validated_choice(self, document: YamlDocument, role: str, kind: str, name: str,
+                         params: dict[str, Any], name_path: YamlPath,
+                         params_path: YamlPath, *, name_is_key: bool = False
+                         ) -> PluginChoice | None:
+        """Check a plugin's name and parameters against its registration; defaults filled.
+        ``name_is_key``: the name is the mapping key at ``name_path`` (``{TYPE: {...}}``)."""
         try:
             registration = self.registry.get(kind, name)
         except UsageError as error:
-            self.error(document, path if isinstance(raw, str) else (*path, "name"),
-                       f"{role}: {error}")
+            self.error(document, name_path, f"{role}: {error}", key=name_is_key)
             return None
         declared = registration.params
         if declared is not None:
             by_name = {p.name: p for p in declared}
             for key, value in params.items():
-                where = (*path, "params", key)
+                where = (*params_path, key)
                 if key not in by_name:
                     self.error(document, where, f"unknown parameter '{key}' for {role} '{name}'"
                                f"{did_you_mean(key, by_name)}", key=True)
@@ -455,10 +464,52 @@ class _Loader:
                     self.error(document, where, f"parameter '{key}' of {role} '{name}' {problem}")
             for param in declared:
                 if param.required and param.name not in params:
-                    self.error(document, path, f"missing required parameter '{param.name}' for "
-                               f"{role} '{name}'")
+                    self.error(document, name_path, f"missing required parameter "
+                               f"'{param.name}' for {role} '{name}'")
             params = {**{p.name: p.default for p in declared if not p.required}, **params}
-        return PluginChoice(role, kind, name, params, self.location(document, path))
+        return PluginChoice(role, kind, name, params, self.location(document, name_path))
+
+    def faults(self, document: YamlDocument, raw: Any,
+               base: YamlPath = ("faults",)) -> list[PluginChoice]:
+        """A ``faults:`` section (at ``base``): a list of ``{TYPE: {params}}`` (or ``TYPE``)
+        entries. Their ``when`` keys join the blackboard references checked at the end."""
+        if raw is None:
+            return []
+        if not isinstance(raw, list):
+            self.error(document, base, f"'faults' is a list of {{TYPE: {{params}}}} "
+                       f"entries, got {type_name(raw)}")
+            return []
+        chosen = []
+        for index, item in enumerate(raw):
+            path: YamlPath = (*base, index)
+            if isinstance(item, str):
+                name, params = item, {}
+            elif (isinstance(item, dict) and len(item) == 1
+                  and isinstance(next(iter(item)), str)):
+                name, params = next(iter(item.items()))
+                params = {} if params is None else params
+                if not isinstance(params, dict):
+                    self.error(document, (*path, name), f"fault '{name}' expects a mapping of "
+                               f"parameters, got {type_name(params)}")
+                    continue
+            else:
+                self.error(document, path, "a fault is one {TYPE: {params}} mapping, e.g. "
+                           "{load_cell_stuck: {at_s: 10.0}}")
+                continue
+            choice = self.validated_choice(document, "fault", "faults", name, params,
+                                           path if isinstance(item, str) else (*path, name),
+                                           (*path, name), name_is_key=isinstance(item, dict))
+            if choice is None:
+                continue
+            check = getattr(self.registry.get("faults", name).factory, "check", None)
+            for problem in check(choice.params) if check else ():
+                self.error(document, (*path, name), f"fault '{name}': {problem}")
+            when = choice.params.get("when")
+            if isinstance(when, str):
+                self.references.append(_Reference(when, document, (*path, name, "when"), None,
+                                                  f"fault {name}"))
+            chosen.append(choice)
+        return chosen
 
     def plugins(self, document: YamlDocument, raw: Any) -> dict[str, list[PluginChoice]]:
         if raw is None:
@@ -557,6 +608,7 @@ def load_tree_text(text: str, registry: Registry, *, file: str = "<string>",
     plugins = loader.plugins(document, data.get("plugins"))
     scene = loader.scene(document, data.get("scene"))
     period = loader.period(document, data.get("tick_period_s"))
+    faults = loader.faults(document, data.get("faults"))
     loader.check_references()
     if loader.diagnostics or root is None:
         raise TreeError(loader.diagnostics)
@@ -568,7 +620,9 @@ def load_tree_text(text: str, registry: Registry, *, file: str = "<string>",
         tick_period_s=period,
         scene=scene,
         plugins=plugins,
+        faults=faults,
         blackboard=loader.blackboard,
+        written=frozenset(loader.written),
         root=root,
         files=loader.files,
     )
@@ -590,3 +644,23 @@ def load_tree(path: str | Path, registry: Registry) -> TreeSpec:
     except UnicodeDecodeError:
         raise TreeError([Diagnostic(shown, 1, 1, "tree file is not UTF-8 text")]) from None
     return load_tree_text(text, registry, file=shown, directory=path.resolve().parent)
+
+
+def load_fault_section(registry: Registry, document: YamlDocument, raw: Any,
+                       base: tuple[Any, ...], known_keys: set[str] | None = None
+                       ) -> tuple[list[PluginChoice], list[Diagnostic]]:
+    """Validate a list of fault entries found at ``base`` in another file (a campaign's fault
+    matrix, :mod:`bt_assembly.faults.matrix`) as a tree file's ``faults:`` would be.
+
+    Args:
+        known_keys: blackboard keys a ``when`` may name (the tree's); None skips that check.
+
+    Returns:
+        The validated entries and the problems found (located in ``document``).
+    """
+    loader = _Loader(registry)
+    choices = loader.faults(document, raw, base)
+    if known_keys is not None:
+        loader.written = set(known_keys)
+        loader.check_references()
+    return choices, loader.diagnostics

@@ -125,6 +125,12 @@ def tree_schema(registry: Registry) -> dict[str, Any]:
             "blackboard": {"type": "object",
                            "propertyNames": {"pattern": KEY_PATTERN.pattern}},
             "subtrees": {"type": "object", "additionalProperties": {"$ref": "#/definitions/node"}},
+            "faults": {"type": "array", "items": {"anyOf": [
+                {"enum": registry.names("faults")},
+                {"type": "object", "minProperties": 1, "maxProperties": 1,
+                 "propertyNames": {"enum": registry.names("faults")},
+                 "additionalProperties": {"type": ["object", "null"]}}]},
+                "description": "Faults to inject while the tree runs (bt_assembly.faults)."},
             "root": {"$ref": "#/definitions/node"},
         },
         "required": ["version", "root"],

@@ -115,8 +115,10 @@ class TreeSpec:
         scene: the chosen scene, or None for a simulator-free tree.
         plugins: role -> chosen plugins (a list for list roles such as ``observers``).
         blackboard: initial blackboard values (included files' defaults merged in).
+        faults: the faults to inject (:mod:`bt_assembly.faults`), in file order.
         root: the root node.
         files: every file read (the tree file and its includes).
+        written: the blackboard keys some node of the tree writes.
     """
 
     name: str
@@ -126,8 +128,10 @@ class TreeSpec:
     tick_period_s: float = 0.05
     scene: PluginChoice | None = None
     plugins: dict[str, list[PluginChoice]] = field(default_factory=dict)
+    faults: list[PluginChoice] = field(default_factory=list)
     blackboard: dict[str, Any] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
+    written: frozenset[str] = frozenset()
 
     def nodes(self) -> Iterator[NodeSpec]:
         return self.root.walk()
@@ -141,5 +145,6 @@ class TreeSpec:
             "scene": self.scene.to_dict() if self.scene else None,
             "plugins": {role: [c.to_dict() for c in cs] for role, cs in self.plugins.items()},
             "blackboard": _plain(self.blackboard),
+            "faults": [{c.name: _plain(c.params)} for c in self.faults],
             "root": self.root.to_dict(),
         }

@@ -3,7 +3,9 @@
 :func:`add_parser` adds the ``vision`` command to the main parser's subparsers; each action's
 handler returns the exit status, and errors caused by the user are raised as
 :class:`~bt_assembly.errors.UsageError` (printed as one line by the main command). The module
-also runs on its own (``python -m bt_assembly.vision.cli ...``), with the same arguments.
+also runs on its own (``python -m bt_assembly.vision.cli ...``), with the same arguments. The
+parser class and the argument types are the main command's (:mod:`bt_assembly.cli`), so the
+errors read the same.
 """
 
 from __future__ import annotations
@@ -15,28 +17,16 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..errors import BtAssemblyError, UsageError
-
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def _non_negative(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {value}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return value
+from ..cli import (
+    ArgumentParser,
+    fraction,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    probability,
+    write_text,
+)
+from ..errors import BtAssemblyError, UsageError, one_line
 
 
 def _words(args: argparse.Namespace) -> list[str]:
@@ -90,10 +80,10 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
         metadata = json.loads(target.read_text())
         metadata["evaluation"] = {"command": "bt-assembly vision " + " ".join(
             shlex.quote(a) for a in _words(args)), **report}
-        target.write_text(json.dumps(metadata, indent=1) + "\n")
+        write_text(target, json.dumps(metadata, indent=1) + "\n")
         print(f"recorded in {target}")
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+        write_text(args.json, json.dumps(report, indent=1) + "\n")
         print(f"wrote {args.json}")
     return 0
 
@@ -112,11 +102,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     vision = p.add_subparsers(dest="vision_command", required=True, metavar="ACTION")
     q = vision.add_parser("generate", help="render a YOLO-OBB dataset of wrist-camera images")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--images", type=_positive, default=480, metavar="N")
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="S")
-    q.add_argument("--val-fraction", type=float, default=1 / 6, metavar="F",
+    q.add_argument("--images", type=positive_int, default=480, metavar="N")
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="S")
+    q.add_argument("--val-fraction", type=fraction, default=1 / 6, metavar="F",
                    help="share of the images kept for validation (1/6)")
-    q.add_argument("--draw", type=_non_negative, default=8, metavar="K",
+    q.add_argument("--draw", type=non_negative_int, default=8, metavar="K",
                    help="images to draw the labels on, in DIR/check (8)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_vision_generate)
@@ -124,11 +114,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--data", required=True, metavar="DIR", help="a 'vision generate' folder")
     q.add_argument("--out", required=True, metavar="FILE.pt",
                    help="weights to write (tensors only; metadata in FILE.json)")
-    q.add_argument("--hours", type=_positive_float, default=0.2,
+    q.add_argument("--hours", type=positive_float, default=0.2,
                    help="wall-clock training budget in hours (0.2)")
-    q.add_argument("--seed", type=_non_negative, default=0, metavar="S")
-    q.add_argument("--imgsz", type=_positive, default=320)
-    q.add_argument("--batch", type=_positive, default=16)
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="S")
+    q.add_argument("--imgsz", type=positive_int, default=320)
+    q.add_argument("--batch", type=positive_int, default=16)
     q.add_argument("--runs", metavar="DIR", help="keep ultralytics' logs here (default: "
                    "a temporary folder)")
     q.add_argument("--quiet", action="store_true", help="no per-epoch lines")
@@ -136,10 +126,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q = vision.add_parser("eval", help="evaluate a block detector on fresh rendered scenes")
     q.add_argument("--weights", metavar="FILE.pt", help="yolo_obb weights (default: shipped)")
     q.add_argument("--detector", default="yolo_obb", choices=["yolo_obb", "oracle"])
-    q.add_argument("--images", type=_positive, default=200, metavar="N")
-    q.add_argument("--seed", type=_non_negative, default=1000, metavar="S",
+    q.add_argument("--images", type=positive_int, default=200, metavar="N")
+    q.add_argument("--seed", type=non_negative_int, default=1000, metavar="S",
                    help="scene seed; use one the training data did not (1000)")
-    q.add_argument("--confidence", type=float, default=0.25)
+    q.add_argument("--confidence", type=probability, default=0.25,
+                   help="the detector's confidence threshold, 0 to 1 (0.25)")
     q.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     q.add_argument("--record", action="store_true",
                    help="also store the report in the weights' metadata JSON")
@@ -147,7 +138,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q = vision.add_parser("draw", help="draw a dataset's labels on some of its images")
     q.add_argument("--data", required=True, metavar="DIR")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--count", type=_positive, default=8)
+    q.add_argument("--count", type=positive_int, default=8)
     q.set_defaults(func=cmd_vision_draw)
     return p
 
@@ -161,14 +152,14 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Stand-alone entry point: ``python -m bt_assembly.vision.cli ACTION ...``."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="bt-assembly")
+    parser = ArgumentParser(prog="bt-assembly")
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = parser.parse_args(["vision", *argv])
     try:
         return run(args, argv)
     except BtAssemblyError as error:
-        print(f"bt-assembly: error: {error}", file=sys.stderr)
+        print(one_line(f"bt-assembly: error: {error}"), file=sys.stderr)
         return error.exit_code
 
 

@@ -1,3 +1,3 @@
-# expect: a tree file is a mapping with version, name, description, tick_period_s, scene, plugins, blackboard, subtrees, root; got null
+# expect: a tree file is a mapping with version, name, description, tick_period_s, scene, plugins, blackboard, subtrees, faults, root; got null
 # at: 1:1
 # This file holds nothing but comments.

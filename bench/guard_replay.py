@@ -1,0 +1,137 @@
+"""Replay recorded gentle pushes through the slip guard's decision, offline: which slips it
+would catch, miss or pre-empt, for a choice of detector weights and aggregator.
+
+The guard runs beside the gentle push until its first declaration; after that the recovery
+takes over. So its worth on a push is decided by that first declaration alone, and a task set
+(:mod:`bt_assembly.slip.task_data`: the push's 20 Hz load-cell stream with the block's true
+speed in the fingers) can be replayed through it without the simulator: the detector streams
+the samples, the aggregator decides, and the guard's lost-grasp check (a reading under
+``lost_fraction`` of the first one) runs first, as in :class:`~bt_assembly.behaviours.
+slip_guard.SlipGuard`. Slips are found in the true speed as the campaign's monitor finds them
+(:mod:`bt_assembly.campaign`: above 5 mm/s for two samples, merged across gaps under 1 s,
+counted from 5 mm of travel). Per push:
+
+- *caught*: declared during a counted slip or within 1 s after it (or before any slip, within
+  1 s of one's onset: early);
+- *missed*: a counted slip ended more than 1 s before the declaration, or there was none;
+- *before any slip*: declared with no slip in progress or beginning within 1 s (the recovery
+  then runs with nothing to recover from: safe, but the grip turns firm).
+
+Run ``python bench/guard_replay.py --data data/task_val --weights shipped:task`` (the
+validation set: ``generate_task_dataset(..., seed=30000, episodes=150, tugs=True,
+grips=("gentle",))``); results go to ``bench/results/guard_replay.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from bt_assembly.behaviours.slip_guard import SlipGuard
+from bt_assembly.campaign import CATCH_WINDOW_S, MERGE_GAP_S, MIN_SLIP_MM, SLIP_SPEED_M_S
+from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
+from bt_assembly.slip.neural import LstmDetector
+from bt_assembly.slip.task_data import load_task_dataset
+
+PERIOD_S = 0.05
+DEFAULTS = {p.name: p.default for p in SlipGuard.PARAMS}
+AGGREGATORS = {
+    "vote": lambda: VoteAggregator(window=10, threshold=7),
+    "vote5": lambda: VoteAggregator(window=10, threshold=5),
+    "cusum": lambda: CusumAggregator(),
+}
+
+
+def true_slips(t: np.ndarray, speed: np.ndarray) -> list[list[float]]:
+    """[onset, end, travel_mm] of each slip counted as the campaign's monitor counts it."""
+    fast = speed > SLIP_SPEED_M_S
+    slips: list[list[float]] = []
+    i = 0
+    while i < len(speed):
+        if fast[i] and i + 1 < len(speed) and fast[i + 1]:
+            j = i
+            while j < len(speed) and fast[j]:
+                j += 1
+            onset, end = float(t[max(i - 1, 0)]), float(t[j - 1])
+            travel = 1000 * float(np.sum(speed[i:j]) * PERIOD_S)
+            if slips and onset - slips[-1][1] <= MERGE_GAP_S + PERIOD_S:
+                slips[-1][1] = end
+                slips[-1][2] += travel
+            else:
+                slips.append([onset, end, travel])
+            i = j
+        else:
+            i += 1
+    return [s for s in slips if s[2] >= MIN_SLIP_MM]
+
+
+def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator) -> float | None:
+    """When the guard would first declare slip on this push (None: never)."""
+    settle = DEFAULTS["settle_ticks"]
+    detector.reset()
+    aggregator.reset()
+    reference = float(force[settle]) if len(force) > settle else 0.0
+    for i in range(settle, len(force)):
+        if force[i] < DEFAULTS["lost_fraction"] * reference:
+            return float(t[i])
+        p = float(detector.update(float(force[i])))
+        if p != p:
+            continue
+        value = p if aggregator.INPUT == "probability" else p >= detector.threshold
+        if aggregator.update(value):
+            return float(t[i])
+    return None
+
+
+def replay(dataset, detector, make_aggregator) -> dict:
+    """Counts of caught, missed and before-any-slip pushes, and the median latency."""
+    counts = {"pushes": 0, "caught_or_no_slip": 0, "missed": 0, "before_any_slip": 0}
+    latencies, missed_seeds = [], []
+    for k, entry in enumerate(dataset.manifest["kept"]):
+        if not entry["grip"].startswith("gentle"):
+            continue
+        t, force = dataset.t_20hz_s[k], np.asarray(dataset.force_20hz_n[k], dtype=float)
+        slips = true_slips(t, np.asarray(dataset.rel_speed_20hz_m_s[k], dtype=float))
+        declared = first_declaration(force, t, detector, make_aggregator())
+        counts["pushes"] += 1
+        if slips and (declared is None or declared > slips[0][1] + CATCH_WINDOW_S):
+            counts["missed"] += 1
+            missed_seeds.append(entry["seed"])
+            continue
+        counts["caught_or_no_slip"] += 1
+        if declared is None:
+            continue
+        during = next((s for s in slips if s[0] <= declared <= s[1] + CATCH_WINDOW_S), None)
+        if during is not None:
+            latencies.append(declared - during[0])
+        elif not slips or slips[0][0] - declared > CATCH_WINDOW_S:
+            counts["before_any_slip"] += 1
+    return {**counts, "median_latency_s": round(float(np.median(latencies)), 3)
+            if latencies else None, "missed_seeds": missed_seeds}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default="data/task_val")
+    parser.add_argument("--weights", nargs="+", default=["shipped:task"])
+    parser.add_argument("--aggregators", nargs="+", default=["vote"], choices=AGGREGATORS)
+    parser.add_argument("--json", default="bench/results/guard_replay.json")
+    args = parser.parse_args()
+    dataset = load_task_dataset(args.data)
+    rows = []
+    for weights in args.weights:
+        detector = LstmDetector(weights=weights)
+        for name in args.aggregators:
+            row = {"weights": weights, "aggregator": name,
+                   **replay(dataset, detector, AGGREGATORS[name])}
+            rows.append(row)
+            print(json.dumps(row))
+    result = {"data": args.data, "seed": dataset.seed, "guard": DEFAULTS, "rows": rows}
+    Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()

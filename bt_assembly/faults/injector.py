@@ -1,0 +1,220 @@
+"""Runs a tree file's faults: their schedule, and the wrappers through which they act.
+
+The runner (:class:`~bt_assembly.runner.Runner`) builds a :class:`FaultInjector` when the tree
+declares faults, and hands the tree a :class:`FaultyWorld` and faulty plugins in place of the
+real ones. Every control period, before the physics steps, the injector starts the faults
+whose time or trigger has come and ends those whose duration is over (a ``fault_start`` or
+``fault_end`` event on the node path ``faults/<index>:<type>``); after the steps it passes the
+new load-cell sample through the active faults. Ground truth (block poses, latches, the
+heavy object's displacement, :attr:`~bt_assembly.sim.world.AssemblyWorld.peak_grip_force_n`)
+is read through the wrapper unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import py_trees
+
+from ..errors import PluginError
+from ..tree.spec import PluginChoice
+from .base import Fault
+
+
+@dataclass
+class _Scheduled:
+    """One fault of the tree file and where it is in its schedule."""
+
+    path: str
+    fault: Fault
+    state: str = "pending"  # pending -> active -> done
+    triggered_s: float | None = None
+    started_s: float | None = None
+
+    def due(self, now_s: float, blackboard: dict[str, Any]) -> bool:
+        params = self.fault.params
+        if self.triggered_s is None:
+            if params["at_s"] is not None:
+                self.triggered_s = params["at_s"]
+            elif blackboard.get(params["when"]):
+                self.triggered_s = now_s
+            else:
+                return False
+        return now_s >= self.triggered_s + params["after_s"] - 1e-9
+
+    def over(self, now_s: float) -> bool:
+        duration = self.fault.params["duration_s"]
+        return duration is not None and now_s >= self.started_s + duration - 1e-9
+
+
+def _blackboard() -> dict[str, Any]:
+    return {key.lstrip("/"): value
+            for key, value in py_trees.blackboard.Blackboard.storage.items()}
+
+
+class FaultInjector:
+    """The faults of one run.
+
+    Args:
+        choices: the tree file's ``faults:`` entries (validated by the loader).
+        registry: the loaded plugins (the ``faults`` kind).
+        seed: the run's seed; fault ``i`` draws from ``rng([seed, i])``.
+        context: the run's context (events are recorded there).
+
+    Raises:
+        PluginError: when a fault type fails to start (the message names the file and line).
+    """
+
+    def __init__(self, choices: list[PluginChoice], registry: Any, seed: int, context: Any):
+        self.context = context
+        self.faults: list[_Scheduled] = []
+        for index, choice in enumerate(choices):
+            factory = registry.get("faults", choice.name).factory
+            try:
+                fault = factory(**choice.params)
+            except Exception as error:
+                raise PluginError(f"{choice.location}: fault '{choice.name}' failed to start: "
+                                  f"{type(error).__name__}: {error}".splitlines()[0]) from None
+            fault.rng = np.random.default_rng([seed, index])
+            self.faults.append(_Scheduled(f"faults/{index}:{choice.name}", fault))
+
+    @property
+    def active(self) -> list[_Scheduled]:
+        return [f for f in self.faults if f.state == "active"]
+
+    def update(self, world: Any) -> None:
+        """Start and end faults at the world's current time (before the physics steps)."""
+        now = float(world.time_s)
+        blackboard = _blackboard()
+        for item in self.faults:
+            if item.state == "pending" and item.due(now, blackboard):
+                item.state, item.started_s = "active", now
+                message = item.fault.start(world, blackboard)
+                self.context.record(item.path, "fault_start", message,
+                                    fault=item.path.split(":", 1)[1])
+            if item.state == "active" and item.over(now):
+                item.state = "done"
+                item.fault.stop(world)
+                self.context.record(item.path, "fault_end", "ended",
+                                    fault=item.path.split(":", 1)[1])
+
+    def sample(self, t_s: float, value_n: float) -> tuple[float, float] | None:
+        """A new load-cell sample through the active faults (None: lost)."""
+        result: tuple[float, float] | None = (t_s, value_n)
+        for item in self.active:
+            result = item.fault.sample(*result)
+            if result is None:
+                return None
+        return result
+
+    def frame(self, frame: Any) -> Any:
+        for item in self.active:
+            frame = item.fault.frame(frame)
+        return frame
+
+    def plugin_call(self, role: str, method: str) -> None:
+        for item in self.active:
+            item.fault.plugin_call(role, method)
+
+    def targets(self, role: str) -> set[str]:
+        """The methods of the ``role`` plugin that some fault may break."""
+        return {item.fault.method for item in self.faults
+                if getattr(item.fault, "params", {}).get("role") == role
+                and hasattr(item.fault, "method")}
+
+    def wrap_world(self, world: Any) -> FaultyWorld:
+        return FaultyWorld(world, self)
+
+    def wrap_service(self, role: str, service: Any) -> Any:
+        """``service`` itself, or a wrapper whose targeted methods consult the faults."""
+        methods = self.targets(role)
+        return FaultyPlugin(service, role, methods, self) if methods else service
+
+
+class FaultyWorld:
+    """The world as the tree perceives it under the active faults.
+
+    Everything not listed here is the wrapped world's own attribute (ground truth included).
+
+    Args:
+        world: the real world.
+        injector: the run's faults.
+    """
+
+    def __init__(self, world: Any, injector: FaultInjector):
+        self._world = world
+        self._injector = injector
+        self._true_t_s = math.nan
+        self._sample = self._read_true()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._world, name)
+
+    def _read_true(self) -> tuple[float, float]:
+        reader = getattr(self._world, "load_cell_sample", None)
+        if reader is not None:
+            return tuple(float(v) for v in reader())
+        return float(self._world.time_s), float(self._world.load_cell_n())
+
+    def step(self, period_s: float) -> None:
+        self._injector.update(self._world)
+        self._world.step(period_s)
+        t_s, value_n = self._read_true()
+        if t_s != self._true_t_s:  # a new 20 Hz sample
+            self._true_t_s = t_s
+            faulted = self._injector.sample(t_s, value_n)
+            if faulted is not None:
+                self._sample = faulted
+
+    def load_cell_n(self) -> float:
+        """The latest load-cell reading the tree sees (N)."""
+        return self._sample[1]
+
+    def load_cell_sample(self) -> tuple[float, float]:
+        """The latest load-cell sample the tree sees: (time stamp in s, reading in N)."""
+        return self._sample
+
+    def camera(self, *args: Any, **kwargs: Any) -> Any:
+        return self._injector.frame(self._world.camera(*args, **kwargs))
+
+    @property
+    def telemetry(self) -> Any:
+        """The world's telemetry (None when it has none) with the reading the tree sees and
+        the active faults (``faults``)."""
+        inner = getattr(self._world, "telemetry", None)
+        if inner is None:
+            return None
+
+        def telemetry() -> dict[str, Any]:
+            record = dict(inner())
+            reading = self._sample[1]
+            record["load_cell_n"] = round(reading, 5) if math.isfinite(reading) else reading
+            active = [item.path for item in self._injector.active]
+            if active:
+                record["faults"] = active
+            return record
+        return telemetry
+
+
+class FaultyPlugin:
+    """A plugin whose ``methods`` consult the faults before each call."""
+
+    def __init__(self, plugin: Any, role: str, methods: set[str], injector: FaultInjector):
+        self._plugin = plugin
+        self._role = role
+        self._methods = methods
+        self._injector = injector
+
+    def __getattr__(self, name: str) -> Any:
+        attribute = getattr(self._plugin, name)
+        if name not in self._methods or not callable(attribute):
+            return attribute
+        injector, role = self._injector, self._role
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            injector.plugin_call(role, name)
+            return attribute(*args, **kwargs)
+        return call
