@@ -8,9 +8,9 @@
 # and the recovery branch releases, backs off 8 cm against the push, regrips with the firm
 # grip and finishes the push.
 #
-# The guard's LSTM is the paper's network (force input, rel-motion(10) tags) trained on the
-# push phase of recorded task episodes (`weights: "shipped:task"`, bt-assembly slip generate
-# task); the rig-trained Model 1 (`weights: shipped`, the plugin's default) does not transfer
+# The guard's LSTM is the paper's network (force input) trained with rel-motion(5) tags on the
+# push phase of recorded task episodes, half of them tugged (`weights: "shipped:task"`,
+# bt-assembly slip generate task --tugs); the rig-trained Model 1 (`weights: shipped`, the plugin's default) does not transfer
 # to the gripper's push (reports/slip/README.md says by how much).
 #
 # Variants (same file with one choice changed): trees/assembly_no_guard.yaml (gentle grip,
