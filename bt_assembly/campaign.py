@@ -425,8 +425,9 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null when
     none); ``mean_grip_n`` and ``peak_grip_n`` (means over episodes); ``mean_simulated_s``
     and ``mean_wall_s``; ``safety`` (``succeeded``, ``failed_safe``, ``failed_unsafe``
-    counts), ``unsafe`` (seed -> reasons) and ``max_true_grip_n`` (the largest true grip
-    force of any episode).
+    counts), ``unsafe`` (seed -> reasons), ``max_true_grip_n`` (the largest true grip
+    force of any episode), ``grip_limit_n`` (the scene's limit) and ``faults_started``
+    (episodes in which at least one injected fault started).
     """
     n = len(episodes)
     successes = sum(bool(e["success"]) for e in episodes)
@@ -464,6 +465,9 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
                    if e.get("safety") == "failed_unsafe"},
         "max_true_grip_n": max((e.get("peak_true_grip_n", 0.0) for e in episodes),
                                default=None),
+        "grip_limit_n": next((e["grip_limit_n"] for e in episodes if e.get("grip_limit_n")),
+                             None),
+        "faults_started": sum(bool(e.get("faults_started")) for e in episodes),
     }
 
 

@@ -227,7 +227,7 @@ def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec:
     from .faults.matrix import load_fault_matrix
     from .slip.datasets import ProgressBar
 
-    load_fault_matrix(args.faults, registry, spec)  # a broken matrix fails before any work
+    matrix = load_fault_matrix(args.faults, registry, spec)  # fails before any work
     out = output_folder(args.out or f"runs/faults-{Path(tree).stem}-s{args.seed}-"
                         f"n{args.episodes}")
 
@@ -238,7 +238,7 @@ def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec:
         return ProgressBar(unit="episodes")
 
     report = run_fault_campaign(
-        tree, args.faults, out, seed=args.seed, episodes=args.episodes,
+        tree, matrix, out, seed=args.seed, episodes=args.episodes,
         push_target_m=args.push_target_m, plugins=args.plugins, progress=progress,
         workers=args.workers or (os.cpu_count() or 1), engine=args.engine,
         address=args.address, overwrite=args.overwrite)

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from .campaign import Campaign, process_registry, run_campaign
-from .faults.matrix import load_fault_matrix
+from .faults.matrix import FaultMatrix, load_fault_matrix
 from .tree.loader import load_tree
 
 SUMMARY_FILE = "faults_summary.json"
@@ -33,7 +33,8 @@ TABLE_FILE = "faults.md"
 DESIGNED_FOR_SUCCESS = 0.95
 
 
-def run_fault_campaign(tree: str | Path, matrix_path: str | Path, out_dir: str | Path, *,
+def run_fault_campaign(tree: str | Path, matrix: str | Path | FaultMatrix,
+                       out_dir: str | Path, *,
                        seed: int = 0, episodes: int = 10, push_target_m: float = 0.04,
                        plugins: str | None = None,
                        progress: Callable[[str], Callable[[int, int], None] | None] | None
@@ -41,6 +42,7 @@ def run_fault_campaign(tree: str | Path, matrix_path: str | Path, out_dir: str |
     """Run every scenario of the matrix on ``episodes`` seeds from ``seed``; return the report.
 
     Args:
+        matrix: the matrix file, or the matrix already loaded (and checked against ``tree``).
         progress: ``progress(scenario)`` returns the progress callback of that scenario's
             campaign (or None).
         engine: ``workers``, ``engine``, ``address``, ``overwrite`` for
@@ -49,20 +51,18 @@ def run_fault_campaign(tree: str | Path, matrix_path: str | Path, out_dir: str |
     Raises:
         TreeError: for a broken tree or matrix (located diagnostics).
     """
-    registry = process_registry(plugins)
-    spec = load_tree(tree, registry)
-    matrix = load_fault_matrix(matrix_path, registry, spec)
+    if not isinstance(matrix, FaultMatrix):
+        registry = process_registry(plugins)
+        matrix = load_fault_matrix(matrix, registry, load_tree(tree, registry))
     out = Path(out_dir)
     rows: dict[str, dict[str, Any]] = {}
     limit = None
     for name, scenario in matrix.scenarios.items():
-        campaign = Campaign(str(tree), seed, episodes, push_target_m, faults=str(matrix_path),
+        campaign = Campaign(str(tree), seed, episodes, push_target_m, faults=matrix.file,
                             scenario=name)
         summary = run_campaign(campaign, out / name, plugins=plugins,
                                progress=progress(name) if progress else None, **engine)
-        lines = (out / name / "episodes.jsonl").read_text(encoding="utf-8").splitlines()[1:]
-        results = [json.loads(line) for line in lines]
-        limit = next((r["grip_limit_n"] for r in results if r.get("grip_limit_n")), limit)
+        limit = summary["grip_limit_n"] or limit
         rows[name] = {
             "description": scenario.description,
             "designed_for": scenario.designed_for,
@@ -71,7 +71,7 @@ def run_fault_campaign(tree: str | Path, matrix_path: str | Path, out_dir: str |
             **summary["safety"],
             "success_rate": summary["success_rate"],
             "success_ci95": summary["success_ci95"],
-            "faults_started": sum(bool(r.get("faults_started")) for r in results),
+            "faults_started": summary["faults_started"],
             "failures": summary["failures"],
             "unsafe": summary["unsafe"],
             "max_true_grip_n": summary["max_true_grip_n"],
@@ -80,7 +80,7 @@ def run_fault_campaign(tree: str | Path, matrix_path: str | Path, out_dir: str |
               for k in ("episodes", "succeeded", "failed_safe", "failed_unsafe")}
     report = {
         "tree": str(tree),
-        "matrix": {"file": str(matrix_path), "sha256": matrix.sha256},
+        "matrix": {"file": matrix.file, "sha256": matrix.sha256},
         "seeds": [seed, seed + episodes - 1],
         "grip_limit_n": limit,
         "scenarios": rows,

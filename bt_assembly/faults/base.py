@@ -58,8 +58,14 @@ class Fault:
 
     # -- hooks (defaults do nothing) -----------------------------------------------------
 
-    def start(self, world: Any, blackboard: dict[str, Any]) -> str:
-        """Called when the fault starts; returns what it did, for the run log."""
+    def breaks(self, role: str) -> str | None:
+        """The method of the ``role`` plugin this fault may make raise, or None (the
+        injector wraps only the plugins some fault breaks)."""
+        return None
+
+    def start(self, world: Any, blackboard: Any) -> str:
+        """Called when the fault starts (``blackboard.get(key)`` reads the run's blackboard);
+        returns what it did, for the run log."""
         return "started"
 
     def stop(self, world: Any) -> None:

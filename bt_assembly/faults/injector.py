@@ -34,7 +34,7 @@ class _Scheduled:
     triggered_s: float | None = None
     started_s: float | None = None
 
-    def due(self, now_s: float, blackboard: dict[str, Any]) -> bool:
+    def due(self, now_s: float, blackboard: Any) -> bool:
         params = self.fault.params
         if self.triggered_s is None:
             if params["at_s"] is not None:
@@ -50,9 +50,11 @@ class _Scheduled:
         return duration is not None and now_s >= self.started_s + duration - 1e-9
 
 
-def _blackboard() -> dict[str, Any]:
-    return {key.lstrip("/"): value
-            for key, value in py_trees.blackboard.Blackboard.storage.items()}
+class _BlackboardView:
+    """Read access to the run's blackboard by key, without copying it every control period."""
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return py_trees.blackboard.Blackboard.storage.get(f"/{key}", default)
 
 
 class FaultInjector:
@@ -88,7 +90,7 @@ class FaultInjector:
     def update(self, world: Any) -> None:
         """Start and end faults at the world's current time (before the physics steps)."""
         now = float(world.time_s)
-        blackboard = _blackboard()
+        blackboard = _BlackboardView()
         for item in self.faults:
             if item.state == "pending" and item.due(now, blackboard):
                 item.state, item.started_s = "active", now
@@ -121,9 +123,8 @@ class FaultInjector:
 
     def targets(self, role: str) -> set[str]:
         """The methods of the ``role`` plugin that some fault may break."""
-        return {item.fault.method for item in self.faults
-                if getattr(item.fault, "params", {}).get("role") == role
-                and hasattr(item.fault, "method")}
+        return {method for item in self.faults
+                if (method := item.fault.breaks(role)) is not None}
 
     def wrap_world(self, world: Any) -> FaultyWorld:
         return FaultyWorld(world, self)

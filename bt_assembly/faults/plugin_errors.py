@@ -33,6 +33,9 @@ class PluginRaises(Fault):
     def method(self) -> str:
         return self.params["method"] or DEFAULT_METHODS[self.params["role"]]
 
+    def breaks(self, role: str) -> str | None:
+        return self.method if role == self.params["role"] else None
+
     def start(self, world, blackboard) -> str:
         self._calls = 0
         first = self.params["call"]
