@@ -78,6 +78,10 @@ slip-weights: slip-data
 	    --out $(SLIP_WEIGHTS)/$${d}_task.$$suffix \
 	    || exit 1; \
 	done
+	# the guard's second member in trees/assembly.yaml: the LSTM on the force gradient
+	$(BIN)/bt-assembly slip train --detector lstm --train-on task --data data/task \
+	  --tagging rel_motion_5 --input gradient --experimental data/xarm --epochs 20 --seed 0 \
+	  --out $(SLIP_WEIGHTS)/lstm_task_gradient.pt
 
 slip-report: slip-data
 	$(BIN)/bt-assembly slip report --rig data/rig --experimental data/xarm --out reports/slip

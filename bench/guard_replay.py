@@ -5,9 +5,10 @@ The guard runs beside the gentle push until its first declaration; after that th
 takes over. So its worth on a push is decided by that first declaration alone, and a task set
 (:mod:`bt_assembly.slip.task_data`: the push's 20 Hz load-cell stream with the block's true
 speed in the fingers) can be replayed through it without the simulator: the detector streams
-the samples, the aggregator decides, and the guard's lost-grasp check (a reading under
-``lost_fraction`` of the first one) runs first, as in :class:`~bt_assembly.behaviours.
-slip_guard.SlipGuard`. Slips are found in the true speed as the campaign's monitor finds them
+the samples, the aggregator decides, and the guard's lost-grasp and force-step checks (a
+reading under ``lost_fraction`` of the first one; a change between two readings beyond
+``step_fraction`` of it) run first, as in :class:`~bt_assembly.behaviours.slip_guard.
+SlipGuard`. Slips are found in the true speed as the campaign's monitor finds them
 (:mod:`bt_assembly.campaign`: above 5 mm/s for two samples, merged across gaps under 1 s,
 counted from 5 mm of travel). Per push:
 
@@ -17,9 +18,12 @@ counted from 5 mm of travel). Per push:
 - *before any slip*: declared with no slip in progress or beginning within 1 s (the recovery
   then runs with nothing to recover from: safe, but the grip turns firm).
 
-Run ``python bench/guard_replay.py --data data/task_val --weights shipped:task`` (the
-validation set: ``generate_task_dataset(..., seed=30000, episodes=150, tugs=True,
-grips=("gentle",))``); results go to ``bench/results/guard_replay.json``.
+Run ``python bench/guard_replay.py --data data/task_val`` (the validation set:
+``generate_task_dataset(..., seed=30000, episodes=150, tugs=True, grips=("gentle",))``);
+results go to ``bench/results/guard_replay.json``. ``--weights`` names the detectors to try:
+each is a weights file (``shipped:task``) or several joined by ``+``, an ensemble averaging
+their probabilities (``shipped:task+shipped:task_gradient``, trees/assembly.yaml's guard);
+``--no-step`` replays without the force-step check.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import numpy as np
 from bt_assembly.behaviours.slip_guard import SlipGuard
 from bt_assembly.campaign import CATCH_WINDOW_S, MERGE_GAP_S, MIN_SLIP_MM, SLIP_SPEED_M_S
 from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
+from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.neural import LstmDetector
 from bt_assembly.slip.task_data import load_task_dataset
 
@@ -40,6 +45,7 @@ PERIOD_S = 0.05
 DEFAULTS = {p.name: p.default for p in SlipGuard.PARAMS}
 AGGREGATORS = {
     "vote": lambda: VoteAggregator(window=10, threshold=7),
+    "vote6": lambda: VoteAggregator(window=10, threshold=6),
     "vote5": lambda: VoteAggregator(window=10, threshold=5),
     "cusum": lambda: CusumAggregator(),
 }
@@ -68,7 +74,8 @@ def true_slips(t: np.ndarray, speed: np.ndarray) -> list[list[float]]:
     return [s for s in slips if s[2] >= MIN_SLIP_MM]
 
 
-def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator) -> float | None:
+def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator,
+                      step_fraction: float = DEFAULTS["step_fraction"]) -> float | None:
     """When the guard would first declare slip on this push (None: never)."""
     settle = DEFAULTS["settle_ticks"]
     detector.reset()
@@ -76,6 +83,9 @@ def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator) ->
     reference = float(force[settle]) if len(force) > settle else 0.0
     for i in range(settle, len(force)):
         if force[i] < DEFAULTS["lost_fraction"] * reference:
+            return float(t[i])
+        if step_fraction and i > settle and abs(force[i] - force[i - 1]) > \
+                step_fraction * reference:
             return float(t[i])
         p = float(detector.update(float(force[i])))
         if p != p:
@@ -86,7 +96,7 @@ def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator) ->
     return None
 
 
-def replay(dataset, detector, make_aggregator) -> dict:
+def replay(dataset, detector, make_aggregator, step_fraction: float) -> dict:
     """Counts of caught, missed and before-any-slip pushes, and the median latency."""
     counts = {"pushes": 0, "caught_or_no_slip": 0, "missed": 0, "before_any_slip": 0}
     latencies, missed_seeds = [], []
@@ -95,7 +105,7 @@ def replay(dataset, detector, make_aggregator) -> dict:
             continue
         t, force = dataset.t_20hz_s[k], np.asarray(dataset.force_20hz_n[k], dtype=float)
         slips = true_slips(t, np.asarray(dataset.rel_speed_20hz_m_s[k], dtype=float))
-        declared = first_declaration(force, t, detector, make_aggregator())
+        declared = first_declaration(force, t, detector, make_aggregator(), step_fraction)
         counts["pushes"] += 1
         if slips and (declared is None or declared > slips[0][1] + CATCH_WINDOW_S):
             counts["missed"] += 1
@@ -116,17 +126,22 @@ def replay(dataset, detector, make_aggregator) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/task_val")
-    parser.add_argument("--weights", nargs="+", default=["shipped:task"])
-    parser.add_argument("--aggregators", nargs="+", default=["vote"], choices=AGGREGATORS)
+    parser.add_argument("--weights", nargs="+",
+                        default=["shipped:task", "shipped:task+shipped:task_gradient"])
+    parser.add_argument("--aggregators", nargs="+", default=["vote", "vote6"],
+                        choices=AGGREGATORS)
+    parser.add_argument("--no-step", action="store_true", help="no force-step check")
     parser.add_argument("--json", default="bench/results/guard_replay.json")
     args = parser.parse_args()
     dataset = load_task_dataset(args.data)
     rows = []
+    step_fraction = 0.0 if args.no_step else DEFAULTS["step_fraction"]
     for weights in args.weights:
-        detector = LstmDetector(weights=weights)
+        members = [LstmDetector(weights=w) for w in weights.split("+")]
+        detector = members[0] if len(members) == 1 else EnsembleDetector(members)
         for name in args.aggregators:
-            row = {"weights": weights, "aggregator": name,
-                   **replay(dataset, detector, AGGREGATORS[name])}
+            row = {"weights": weights, "aggregator": name, "step_fraction": step_fraction,
+                   **replay(dataset, detector, AGGREGATORS[name], step_fraction)}
             rows.append(row)
             print(json.dumps(row))
     result = {"data": args.data, "seed": dataset.seed, "guard": DEFAULTS, "rows": rows}

@@ -65,8 +65,14 @@ class RunResult:
 
 def _instantiate(registry: Registry, choice: PluginChoice) -> Any:
     factory = registry.get(choice.kind, choice.name).factory
+    params = choice.params
+    nested = getattr(factory, "MEMBERS", None)
     try:
-        return factory(**choice.params)
+        if nested is not None:  # a composite plugin (an ensemble) gets its members built
+            params = {**params, nested: [
+                registry.get(choice.kind, member["name"]).factory(**member["params"])
+                for member in params[nested]]}
+        return factory(**params)
     except Exception as error:
         plugin = registry.get(choice.kind, choice.name).plugin
         raise PluginError(

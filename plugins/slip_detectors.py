@@ -1,12 +1,14 @@
 """Built-in slip detectors: ``heuristic`` (the paper's gradient threshold, Table I), the
-classical ``svm`` (linear) and ``random_forest``, and the neural ``lstm`` (the paper's), ``rnn``
-and ``cnn``; the slip-flag aggregators ``vote`` (the paper's 7 of 10) and ``cusum``; and the
-``slip_guard`` node that runs them in a tree."""
+classical ``svm`` (linear) and ``random_forest``, the neural ``lstm`` (the paper's), ``rnn``
+and ``cnn``, and the ``ensemble`` that combines several of them; the slip-flag aggregators
+``vote`` (the paper's 7 of 10) and ``cusum``; and the ``slip_guard`` node that runs them in a
+tree."""
 
 from bt_assembly import hookimpl
 from bt_assembly.behaviours.slip_guard import SlipGuard
 from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
 from bt_assembly.slip.classical import RandomForestDetector, SvmDetector
+from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.heuristic import GradientHeuristic
 from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
 
@@ -19,6 +21,7 @@ def bt_assembly_register_slip_detectors(register):
     register("cnn", CnnDetector)
     register("svm", SvmDetector)
     register("random_forest", RandomForestDetector)
+    register("ensemble", EnsembleDetector)
 
 
 @hookimpl

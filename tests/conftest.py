@@ -87,3 +87,25 @@ class BelowDetector(WindowDetector):
     @classmethod
     def load(cls, path):
         return cls()
+
+
+class ScriptedCell:
+    """A scene whose load cell plays a list of readings, one per control period."""
+
+    PARAMS = None
+
+    def __init__(self, readings=(), **_):
+        self.readings = list(readings)
+        self.ticks = 0
+
+    def reset(self, seed):
+        self.ticks = 0
+
+    def step(self, period_s):
+        self.ticks += 1
+
+    def close(self):
+        pass
+
+    def load_cell_n(self):
+        return self.readings[min(self.ticks, len(self.readings) - 1)]

@@ -11,29 +11,7 @@ import pytest
 from bt_assembly import hookimpl, load_registry, load_tree_text
 from bt_assembly.runner import Runner
 
-from conftest import BelowDetector, Recorder
-
-
-class ScriptedCell:
-    """A scene whose load cell plays a list of readings, one per control period."""
-
-    PARAMS = None
-
-    def __init__(self, readings=(), **_):
-        self.readings = list(readings)
-        self.ticks = 0
-
-    def reset(self, seed):
-        self.ticks = 0
-
-    def step(self, period_s):
-        self.ticks += 1
-
-    def close(self):
-        pass
-
-    def load_cell_n(self):
-        return self.readings[min(self.ticks, len(self.readings) - 1)]
+from conftest import BelowDetector, Recorder, ScriptedCell
 
 
 class Plugin:
@@ -51,9 +29,11 @@ def guard_registry():
     return load_registry("builtin", extra=[("guard_test", Plugin())])
 
 
-def run_guard(registry, readings, *, settled=True, aggregator="", max_ticks=60, stuck=0):
+def run_guard(registry, readings, *, settled=True, aggregator="", max_ticks=60, stuck=0,
+              step=0.0):
     """Run a lone guard on scripted readings (noise-free, so stuck detection is off unless
-    ``stuck`` is given)."""
+    ``stuck`` is given; the scripted steps are the detector's cue, so the force-step check is
+    off unless ``step`` is given)."""
     text = f"""
 version: 1
 scene: {{name: scripted_cell, params: {{readings: {list(readings)}}}}}
@@ -62,7 +42,7 @@ plugins:
 {aggregator}
 blackboard: {{grasp_settled: {str(settled).lower()}}}
 root:
-  slip_guard: {{settle_ticks: 0, stuck_samples: {stuck}}}
+  slip_guard: {{settle_ticks: 0, stuck_samples: {stuck}, step_fraction: {step}}}
 """
     spec = load_tree_text(text, registry, file="guard.yaml")
     recorder = Recorder()
@@ -102,6 +82,29 @@ def test_losing_the_squeeze_is_a_lost_grasp_declared_at_once(guard_registry):
     assert slip["kind"] == "slip" and slip["data"]["cause"] == "grasp_lost"
     assert slip["time_s"] == pytest.approx(10 * 0.05)
     assert "grasp lost: the load cell reads 0.30 N, under 0.3 of the 2.00 N" in slip["message"]
+
+
+def test_a_breakaway_step_is_declared_at_once(guard_registry):
+    readings = [2.0] * 10 + [2.5] * 30
+    result, events = run_guard(guard_registry, readings, step=0.22)
+    assert result.outcome == "FAILURE"
+    (slip,) = events
+    assert slip["kind"] == "slip" and slip["data"]["cause"] == "force_step"
+    assert slip["time_s"] == pytest.approx(10 * 0.05)
+    assert "went from 2.00 to 2.50 N in one sample, more than 0.22 of the 2.00 N" \
+        in slip["message"]
+
+
+def test_steps_within_the_fraction_are_left_to_the_detector(guard_registry):
+    # 0.4 N steps on a 2 N grip are 20 %: under the 22 % the check needs
+    readings = [2.0, 2.4] * 40
+    result, events = run_guard(guard_registry, readings, step=0.22)
+    assert result.outcome == "TICK_LIMIT"
+    assert events == []
+    # the same stream with the check off, and a falling step with it on
+    assert run_guard(guard_registry, [2.0] * 10 + [2.5] * 30)[0].outcome == "TICK_LIMIT"
+    _, events = run_guard(guard_registry, [2.0] * 10 + [1.5] * 30, step=0.22)
+    assert [e["data"]["cause"] for e in events] == ["force_step"]
 
 
 def test_inactive_without_a_settled_grasp(guard_registry):

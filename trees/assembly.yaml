@@ -4,14 +4,18 @@
 # detect the blocks (YOLOv8-OBB on the wrist camera), pick the black block with a gentle grip,
 # mate it with the blue block (magnetic connectors), turn the assembly towards the heavy object
 # and push it. The gentle grip cannot hold the push: the block slips in the fingers, the slip
-# guard (the paper's LSTM on the 20 Hz fingertip normal force, its 7-of-10 vote) declares slip,
+# guard (LSTMs on the 20 Hz fingertip normal force, a vote over their flags) declares slip,
 # and the recovery branch releases, backs off 8 cm against the push, regrips with the firm
 # grip and finishes the push.
 #
-# The guard's LSTM is the paper's network (force input) trained with rel-motion(5) tags on the
-# push phase of recorded task episodes, half of them tugged (`weights: "shipped:task"`,
-# bt-assembly slip generate task --tugs); the rig-trained Model 1 (`weights: shipped`, the plugin's default) does not transfer
-# to the gripper's push (reports/slip/README.md says by how much).
+# The guard is the paper's LSTM (force input) beside the same network on the force gradient,
+# both trained with rel-motion(5) tags on the push phase of recorded task episodes, half of
+# them tugged (bt-assembly slip generate task --tugs); their mean probability is flagged at
+# 0.5 and slip is declared when more than 5 of the last 10 flags are set. Offline, on 298
+# validation pushes (python bench/guard_replay.py), the force LSTM alone with the paper's
+# 7 of 10 misses 2 slips; this guard misses none and declares as early. The rig-trained
+# Model 1 (`weights: shipped`, the plugin's default) does not transfer to the gripper's push
+# (reports/slip/README.md says by how much).
 #
 # Variants (same file with one choice changed): trees/assembly_no_guard.yaml (gentle grip,
 # no guard), trees/assembly_firm.yaml (firm grip throughout), trees/assembly_oracle.yaml (true
@@ -23,8 +27,14 @@ tick_period_s: 0.05
 scene: {name: assembly, params: {randomize: true}}
 plugins:
   vision: yolo_obb
-  slip_detector: {name: lstm, params: {weights: "shipped:task"}}
-  slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
+  slip_detector:
+    name: ensemble
+    params:
+      members:
+        - {name: lstm, params: {weights: "shipped:task"}}
+        - {name: lstm, params: {weights: "shipped:task_gradient"}}
+      combine: mean
+  slip_aggregator: {name: vote, params: {window: 10, threshold: 6}}
 
 subtrees:
   push_heavy:

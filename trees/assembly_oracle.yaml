@@ -6,7 +6,12 @@ description: The assembly task with oracle vision (true poses from the simulator
 scene: {name: assembly, params: {randomize: true}}
 plugins:
   vision: oracle
-  slip_detector: {name: lstm, params: {weights: "shipped:task"}}
-  slip_aggregator: {name: vote, params: {window: 10, threshold: 7}}
+  slip_detector:
+    name: ensemble
+    params:
+      members:
+        - {name: lstm, params: {weights: "shipped:task"}}
+        - {name: lstm, params: {weights: "shipped:task_gradient"}}
+  slip_aggregator: {name: vote, params: {window: 10, threshold: 6}}
 root:
   include: assembly.yaml

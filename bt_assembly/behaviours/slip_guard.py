@@ -28,7 +28,10 @@ class SlipGuard(Behaviour):
       and the samples seen since the grasp settled); when the grasp is lost, the reading
       falling under ``lost_fraction`` of the first one fed (a ``slip`` event with
       ``cause: grasp_lost``: a block yanked out of the fingers slips too fast for a window to
-      show it, the squeeze's disappearance does); or when the load-cell stream is invalid
+      show it, the squeeze's disappearance does); when one reading differs from the one
+      before by more than ``step_fraction`` of the first (a ``slip`` event with ``cause:
+      force_step``: the step of a breakaway, when static friction gives way, is over before
+      a window's vote can follow it); or when the load-cell stream is invalid
       (a ``sensor_fault`` event, and its reason in ``sensor_fault``: a broken sensor is never
       read as "no slip"): a reading that is NaN, infinite or beyond ``max_force_n``; no new
       sample for ``max_sample_age_s`` (a dropout: the sample's time stamp stops advancing);
@@ -55,6 +58,10 @@ class SlipGuard(Behaviour):
             a noise-free simulated load cell needs 0).
         lost_fraction: a reading under this share of the first one fed is a lost grasp (0:
             never).
+        step_fraction: a change between consecutive readings beyond this share of the first
+            one fed is a slip (0: never). The default, 0.22, lies above every step of 494
+            recorded gentle pushes before their first slip (largest 0.20 of the grip) and
+            below the breakaways of the fast slips a tug causes.
 
     Blackboard:
         reads ``grasp_settled``; writes ``slip_probability`` (NaN until a full window),
@@ -73,6 +80,9 @@ class SlipGuard(Behaviour):
               "(0: never).", default=10, minimum=0, maximum=10_000),
         Param("lost_fraction", "float", "A reading under this share of the first one fed is "
               "a lost grasp (0: never).", default=0.3, minimum=0.0, maximum=1.0),
+        Param("step_fraction", "float", "A change between consecutive readings beyond this "
+              "share of the first one fed is a slip (0: never).", default=0.22, minimum=0.0,
+              maximum=10.0),
     )
     READS = (Key("grasp_settled", "True while a settled grasp is held."),)
     WRITES = (
@@ -92,6 +102,7 @@ class SlipGuard(Behaviour):
         self._last_sample: tuple[float, float] | None = None
         self._repeats = 0
         self._reference_n: float | None = None
+        self._previous_n: float | None = None
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
@@ -114,6 +125,7 @@ class SlipGuard(Behaviour):
         self._last_sample = None
         self._repeats = 0
         self._reference_n = None
+        self._previous_n = None
 
     def _sensor_problem(self, now_s: float | None, t_s: float | None,
                         force_n: float) -> str | None:
@@ -189,6 +201,14 @@ class SlipGuard(Behaviour):
                        f"guard started with")
             self._write(math.nan, False, True, True)
             return self._declare(message, cause="grasp_lost", force_n=force_n)
+        previous, self._previous_n = self._previous_n, force_n
+        step = self.param("step_fraction") * self._reference_n
+        if step and previous is not None and abs(force_n - previous) > step:
+            message = (f"force step: the load cell went from {previous:.2f} to {force_n:.2f} N "
+                       f"in one sample, more than {self.param('step_fraction'):g} of the "
+                       f"{self._reference_n:.2f} N the guard started with")
+            self._write(math.nan, False, True, True)
+            return self._declare(message, cause="force_step", force_n=force_n)
         probability = float(self._detector.update(force_n))
         self._samples += 1
         flag = probability == probability and probability >= self._detector.threshold

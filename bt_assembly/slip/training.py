@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import UsageError
 from .datasets import RigDataset
 from .labels import REL_SPEED_THRESHOLD_M_S, incipient_labels, relative_motion_labels
 from .metrics import ConfusionMatrix
@@ -128,6 +129,9 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     """
     from .datasets import load_rig_dataset
 
+    if getattr(factory, "MEMBERS", None) is not None:
+        raise UsageError(f"slip train: '{name}' combines trained detectors and is not trained "
+                         f"itself; train each of its members")
     if train_on == "task":
         from .task_data import load_task_dataset
 
