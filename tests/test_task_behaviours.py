@@ -154,7 +154,7 @@ def episode():
         ("release", b.node(Release)),
         ("back_off", b.node(BackOff)),
         ("regrip", b.node(Regrip, grip="firm")),
-        ("finish_push", b.node(Push, name="finish_push", start="last_goal", distance_m=0.04)),
+        ("finish_push", b.node(Push, name="finish_push", contact_drop=0.05, distance_m=0.06)),
     ]
     results: dict[str, dict[str, Any]] = {}
     for name, node in steps:
@@ -251,11 +251,53 @@ def test_regrip_is_verified_by_the_load_cell(episode):
     assert regrip["settled"][0] is False and regrip["settled"][-1] is True
 
 
-def test_finishing_push_moves_the_heavy_object(episode):
+def test_finishing_push_feels_for_the_heavy_object_then_moves_it(episode):
     push = step_of(episode, "finish_push")
     assert push["after"]["heavy"] - push["before"]["heavy"] >= 0.05
     assert np.linalg.norm(push["after"]["in_tcp"] - push["before"]["in_tcp"]) < 0.01
     assert push["after"]["latched"] and "black" in push["after"]["pads"]
+    assert push["feedback"].startswith("pushed; contact after")
+
+
+def scripted_load_cell(world, readings):
+    """Make ``world`` read ``readings(t)`` N (t: seconds since now) on its load cell."""
+    start = world.time_s
+    world.load_cell_n = lambda: readings(world.time_s - start)
+
+
+def test_a_contact_push_stops_feeling_at_the_drop_and_pushes_its_distance_from_there(bench):
+    b = bench()
+    start = b.tcp()
+    # 12 N relaxing by 2 % over the first second (not a contact), then a 10 % drop at 1.5 s
+    scripted_load_cell(b.world, lambda t: 12.0 * (1 - 0.02 * min(t, 1.0)) * (
+        0.9 if t >= 1.5 else 1.0))
+    node = b.node(Push, direction=[1.0, 0.0], contact_drop=0.05, distance_m=0.03,
+                  speed_m_s=0.05, max_approach_m=0.1)
+    assert b.run(node) == Status.SUCCESS, node.feedback_message
+    travelled = b.tcp()[0] - start[0]
+    contact_mm = float(node.feedback_message.split("contact after ")[1].split(" mm")[0])
+    assert 5 < contact_mm < 60  # stopped early, well short of 0.1 m
+    assert travelled == pytest.approx(contact_mm / 1000 + 0.03, abs=0.003)
+    assert np.allclose(bb("push_goal")[:2], b.tcp()[:2], atol=0.002)
+
+
+def test_a_contact_push_that_feels_nothing_fails_with_the_reason(bench):
+    b = bench()
+    start = b.tcp()
+    scripted_load_cell(b.world, lambda t: 12.0 * (1 - 0.03 * min(t, 2.0)))  # slow relaxation
+    node = b.node(Push, direction=[1.0, 0.0], contact_drop=0.05, speed_m_s=0.05,
+                  max_approach_m=0.04)
+    assert b.run(node) == Status.FAILURE
+    assert node.feedback_message == ("no contact felt within 0.04 m: the load cell never fell "
+                                     "5% within 2 s")
+    assert b.tcp()[0] - start[0] == pytest.approx(0.04, abs=0.002)
+
+
+def test_a_contact_push_needs_a_valid_reading(bench):
+    b = bench()  # nothing held: the load cell reads about 0 N
+    node = b.node(Push, contact_drop=0.05)
+    assert b.run(node) == Status.FAILURE
+    assert node.feedback_message.startswith("no valid load-cell reading to feel for contact")
 
 
 # -- detect_blocks --------------------------------------------------------------------------
@@ -456,6 +498,9 @@ def test_back_off_reads_the_push_direction_only_without_a_direction(registry):
     load_tree_text(_tree("      - push: {}\n      - back_off: {}\n"), registry)
     with pytest.raises(TreeError, match="no horizontal component"):
         load_tree_text(_tree("      - push: {direction: [0, 0]}\n"), registry)
+    with pytest.raises(TreeError, match="cannot be combined with start: last_goal"):
+        load_tree_text(_tree("      - push: {}\n      - push: {contact_drop: 0.05, "
+                             "start: last_goal}\n"), registry)
 
 
 def test_task_nodes_without_a_scene_fail_with_one_line(run_tree):

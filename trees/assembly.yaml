@@ -57,8 +57,11 @@ subtrees:
         - back_off: {distance_m: 0.08}
         - regrip: {grip: firm}
         # the firm grip holds the push (bt-assembly eval trees/assembly_firm.yaml); the guard
-        # stays out of it: its shear take-up at contact resembles a gentle grip's onset
-        - push: {name: finish_push, direction: [0, 1], distance_m: 0.12, speed_m_s: 0.03}
+        # stays out of it: its shear take-up at contact resembles a gentle grip's onset. The
+        # push feels for the heavy object first (the load cell drops 5 %), so it reaches it
+        # even when a long slip has pulled the block back in the fingers
+        - push: {name: finish_push, direction: [0, 1], contact_drop: 0.05, distance_m: 0.11,
+                 speed_m_s: 0.03}
 
 root:
   sequence:

@@ -21,6 +21,7 @@ sets targets and the physics moves between two of its ticks.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -103,15 +104,21 @@ class Move(Action):
         speed_m_s: peak TCP speed.
         settle_s: rest after the motion ends, before the step is done.
         label: what the move does, for messages ("descend onto black").
+        until: ``until(node)``, checked every tick of the motion: once it holds, the arm
+            stops where it is and the step is done (``stopped_early`` tells which way it
+            ended).
     """
 
     def __init__(self, position_m: Sequence[float], yaw_rad: float | None = None, *,
-                 speed_m_s: float = 0.1, settle_s: float = 0.2, label: str = "move"):
+                 speed_m_s: float = 0.1, settle_s: float = 0.2, label: str = "move",
+                 until: Any = None):
         self.position_m = np.asarray(position_m, dtype=float)
         self.yaw_rad = yaw_rad
         self.speed_m_s = speed_m_s
         self.settle_s = settle_s
         self.label = label
+        self.until = until
+        self.stopped_early = False
         self.move: CartesianMove | None = None
 
     def _where(self) -> str:
@@ -142,6 +149,10 @@ class Move(Action):
                              target_m=self.position_m.tolist())
         if world.arm.move is not self.move:
             raise StepFailed(f"{self.label}: the move was replaced by another one")
+        if world.arm.busy and self.until is not None and self.until(node):
+            world.arm.preempt()
+            self.stopped_early = True
+            return True
         if world.arm.busy:
             if now > self.deadline_s:
                 raise StepFailed(f"{self.label}: timeout, the move to {self._where()} did not "
@@ -748,12 +759,23 @@ class Push(TaskBehaviour):
     or goes a little further to make up for the slip. The node is meant to be preempted: a
     parallel ``slip_guard`` interrupts it and the arm then holds where it is.
 
+    With ``contact_drop`` the push feels for the object first: it moves along the direction
+    (at most ``max_approach_m``) until the fingertip load cell reads ``contact_drop`` below
+    the largest of its last 40 readings (2 s) for two samples in a row, then pushes
+    ``distance_m`` from there.
+    The load cell reads the normal force less a share of the fingertip's shear, so the
+    object's resistance shows as a drop (about 10 % on the firm grip against the heavy
+    object). A push after a long slip, whose block was pulled back in the fingers, then
+    still reaches the object instead of ending short of it unnoticed.
+
     - RUNNING while moving; SUCCESS when the motion is done and settled.
-    - FAILURE when the goal is out of reach or the move times out.
+    - FAILURE when the goal is out of reach, the move times out, or (with ``contact_drop``)
+      no contact was felt within ``max_approach_m`` or there is no valid reading to feel with.
 
     .. code-block:: yaml
 
         - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}
+        - push: {direction: [0, 1], contact_drop: 0.05, distance_m: 0.1}
     """
 
     PARAMS = (
@@ -767,6 +789,11 @@ class Push(TaskBehaviour):
               choices=("here", "last_goal")),
         Param("settle_s", "float", "Rest after the motion before SUCCESS.", default=0.2,
               minimum=0.0, maximum=5.0),
+        Param("contact_drop", "float", "Feel for the object first: push until the load cell "
+              "falls this share within 2 s, then distance_m from there (0: no).",
+              default=0.0, minimum=0.0, maximum=0.9),
+        Param("max_approach_m", "float", "The longest travel while feeling for contact.",
+              default=0.2, minimum=0.005, maximum=0.5),
     )
     READS = (KeyWhen("push_goal", "The previous push's goal.", param="start",
                      equals="last_goal"),)
@@ -777,10 +804,17 @@ class Push(TaskBehaviour):
 
     @staticmethod
     def check(params: dict[str, Any]) -> list[str]:
-        return _check_direction(params, "direction")
+        problems = _check_direction(params, "direction")
+        if params.get("contact_drop") and params.get("start") == "last_goal":
+            problems.append("'contact_drop' counts distance_m from the contact, so it cannot "
+                            "be combined with start: last_goal")
+        return problems
 
     def plan(self) -> Plan:
         direction = unit_xy(self.param("direction"), "direction")
+        if self.param("contact_drop") > 0:
+            yield from self._plan_from_contact(direction)
+            return
         here, _ = self.reference()
         if self.param("start") == "last_goal":
             goal = self.read("push_goal", "a push with start: here writes it")
@@ -802,6 +836,43 @@ class Push(TaskBehaviour):
                    settle_s=self.param("settle_s"), label="push")
         moved = self.world.heavy_displacement_m() - self._heavy_before
         self.feedback_message = f"pushed; heavy object moved {moved * 1000:.0f} mm"
+
+    def _plan_from_contact(self, direction: np.ndarray) -> Plan:
+        """Feel for the object along ``direction``, then push ``distance_m`` from the contact."""
+        along = np.array([direction[0], direction[1], 0.0])
+        start_n = float(self.world.load_cell_n())
+        if not (math.isfinite(start_n) and start_n > 0):
+            raise StepFailed(f"no valid load-cell reading to feel for contact with "
+                             f"({start_n!r} N)")
+        drop, recent, low = self.param("contact_drop"), deque([start_n], maxlen=40), [0]
+
+        def contact(node: TaskBehaviour) -> bool:
+            # against the largest of the last 40 readings (2 s): a grip's slow relaxation in
+            # free motion is not a contact, the resistance building up as the push meets it is
+            reading = float(node.world.load_cell_n())
+            low[0] = low[0] + 1 if reading < (1.0 - drop) * max(recent) else 0
+            recent.append(reading)
+            return low[0] >= 2
+
+        here, _ = self.reference()
+        self.write("push_direction", [float(direction[0]), float(direction[1]), 0.0])
+        self._heavy_before = self.world.heavy_displacement_m()
+        approach = self.param("max_approach_m")
+        feel = Move(here + approach * along, None, speed_m_s=self.param("speed_m_s"),
+                    settle_s=0.0, label="feel for contact", until=contact)
+        yield feel
+        if not feel.stopped_early:
+            raise StepFailed(f"no contact felt within {approach:.2f} m: the load cell never "
+                             f"fell {drop:.0%} within 2 s")
+        contact_at, _ = self.reference()
+        target = contact_at + self.param("distance_m") * along
+        self.write("push_goal", [round(float(v), 6) for v in target])
+        yield Move(target, None, speed_m_s=self.param("speed_m_s"),
+                   settle_s=self.param("settle_s"), label="push")
+        moved = self.world.heavy_displacement_m() - self._heavy_before
+        travel = float(np.dot(contact_at - here, along))
+        self.feedback_message = (f"pushed; contact after {travel * 1000:.0f} mm, heavy object "
+                                 f"moved {moved * 1000:.0f} mm")
 
 
 # ----------------------------------------------------------------------------- back_off
