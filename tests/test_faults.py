@@ -399,3 +399,35 @@ def test_no_reading_means_nothing_is_faulted(fault_registry):
     faulty = FaultyWorld(Nothing(), injector)
     faulty.step(0.05)
     assert math.isnan(faulty.load_cell_n())
+
+
+def test_the_sample_buffer_holds_what_the_tree_saw():
+    from bt_assembly.faults.injector import FaultyWorld
+
+    cell = ClockedCell(readings=[float(k) for k in range(20)])
+
+    class Offset:
+        """Adds 100 N to every sample, and drops the sample of 0.25 s (a dropout)."""
+
+        def update(self, world):
+            pass
+
+        def sample(self, t_s, value_n):
+            return None if abs(t_s - 0.25) < 1e-9 else (t_s, value_n + 100.0)
+
+    faulty = FaultyWorld(cell, Offset())
+    for _ in range(8):
+        faulty.step(PERIOD_S)
+    history = faulty.load_cell_history(0.1)
+    assert [round(t, 2) for t, _ in history] == [0.15, 0.2, 0.3, 0.35, 0.4]
+    assert all(value >= 100.0 for _, value in history)
+    assert history[-1] == faulty.load_cell_sample()
+
+
+def test_the_assembly_world_buffers_its_20_hz_samples(world):
+    for _ in range(10):
+        world.step(PERIOD_S)
+    history = world.load_cell_history(world.time_s - 0.3)
+    stamps = [t for t, _ in history]
+    assert len(history) == 6 and np.allclose(np.diff(stamps), 0.05)
+    assert history[-1] == world.load_cell_sample()

@@ -14,10 +14,29 @@ from bt_assembly.runner import Runner
 from conftest import BelowDetector, Recorder, ScriptedCell
 
 
+class StampedCell(ScriptedCell):
+    """ScriptedCell with a clock, time-stamped samples and a sample buffer, as the assembly
+    world has (one sample per 50 ms period)."""
+
+    @property
+    def time_s(self):
+        return self.ticks * 0.05
+
+    def _reading(self, k):
+        return self.readings[min(k, len(self.readings) - 1)]
+
+    def load_cell_sample(self):
+        return self.time_s, self._reading(self.ticks)
+
+    def load_cell_history(self, since_s):
+        return [(k * 0.05, self._reading(k)) for k in range(self.ticks + 1) if k * 0.05 > since_s]
+
+
 class Plugin:
     @hookimpl
     def bt_assembly_register_scenes(self, register):
         register("scripted_cell", ScriptedCell)
+        register("stamped_cell", StampedCell)
 
     @hookimpl
     def bt_assembly_register_slip_detectors(self, register):
@@ -136,3 +155,40 @@ def test_unknown_aggregator_is_a_load_error(guard_registry):
     with pytest.raises(TreeError, match=r"slip_aggregator: unknown .*'votes'.*did you mean"):
         load_tree_text("version: 1\nplugins:\n  slip_aggregator: votes\nroot: success\n",
                        guard_registry, file="t.yaml")
+
+
+def declared_after_a_wait(registry, history_s, settled_at_s):
+    """When a guard that starts 1 s into a settled grasp declares on a stream that is slip from
+    the start (a 10-sample window)."""
+    text = f"""
+version: 1
+scene: {{name: stamped_cell, params: {{readings: {[0.9] * 80}}}}}
+plugins:
+  slip_detector: {{name: below, params: {{window_size: 10}}}}
+blackboard: {{grasp_settled: true, grasp_settled_at_s: {settled_at_s}}}
+root:
+  sequence:
+    memory: true
+    children:
+      - wait: {{seconds: 1.0}}
+      - slip_guard: {{settle_ticks: 0, stuck_samples: 0, step_fraction: 0,
+                     history_s: {history_s}}}
+"""
+    spec = load_tree_text(text, registry, file="history.yaml")
+    recorder = Recorder()
+    Runner(spec, registry, observers=[recorder]).run(80)
+    (slip,) = [e for r in recorder.records if r.get("type") == "tick" for e in r["events"]
+               if e["kind"] == "slip"]
+    return slip["time_s"]
+
+
+def test_the_first_window_is_filled_from_the_stream_since_the_grasp_settled(guard_registry):
+    empty = declared_after_a_wait(guard_registry, history_s=0.0, settled_at_s=0.0)
+    full = declared_after_a_wait(guard_registry, history_s=1.0, settled_at_s=0.0)
+    # nine earlier samples complete the first window: the vote starts nine samples sooner
+    assert empty - full == pytest.approx(9 * 0.05)
+    # the grasp settled 0.2 s before the guard started: only the samples after it count
+    # (0.85, 0.90 and 0.95 s)
+    recent = declared_after_a_wait(guard_registry, history_s=1.0, settled_at_s=0.8)
+    assert empty - recent == pytest.approx(3 * 0.05)
+

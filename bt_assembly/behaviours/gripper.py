@@ -21,6 +21,8 @@ Blackboard keys shared with the slip guard:
   ``open`` after ``release``.
 - ``grip_closure_m`` (float): the active closure past contact (0 when open).
 - ``grip_force_n`` (float): the load cell's reading when the grasp settled.
+- ``grasp_settled_at_s`` (float): the simulated time the grasp settled (a slip guard that
+  starts later reads the load cell's samples since then to fill its first window).
 - ``held_block`` (str): the block last picked (``regrip`` closes on it again).
 """
 
@@ -53,6 +55,7 @@ _GRASP_KEYS = (
     Key("grip_level", "The active grip level: gentle, firm, custom or open."),
     Key("grip_closure_m", "The active closure past contact per jaw (m); 0 when open."),
     Key("grip_force_n", "The load cell's reading (N) when the grasp settled."),
+    Key("grasp_settled_at_s", "The simulated time (s) the grasp settled."),
 )
 
 
@@ -86,6 +89,7 @@ class _Grasping(TaskBehaviour):
 
     def settled(self, force_n: float) -> None:
         self.write("grip_force_n", round(force_n, 4))
+        self.write("grasp_settled_at_s", round(float(self.world.time_s), 6))
         self.write("grasp_settled", True)
 
 

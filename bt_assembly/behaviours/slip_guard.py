@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from py_trees.common import Status
+from py_trees.common import Access, Status
 
 from ..behaviour import Behaviour
 from ..slip.aggregators import VoteAggregator
@@ -39,6 +39,12 @@ class SlipGuard(Behaviour):
       live one's noise spans several quantization steps, so this does not happen by chance);
     - never SUCCESS: run it in a ``parallel`` beside the guarded motion, which ends the guard.
 
+    A guard that starts while the grasp has been settled for a while (beside a push that
+    follows the pick) is not blind for its first window: it first feeds the detector the
+    samples of the last ``history_s`` that the load cell gave since the grasp settled
+    (``grasp_settled_at_s``, from the world's sample buffer), so a slip in its first second
+    is judged on a full window. Those samples are not voted on.
+
     Put it beside the push:
 
     .. code-block:: yaml
@@ -62,11 +68,14 @@ class SlipGuard(Behaviour):
             one fed is a slip (0: never). The default, 0.22, lies above every step of 494
             recorded gentle pushes before their first slip (largest 0.20 of the grip) and
             below the breakaways of the fast slips a tug causes.
+        history_s: how much of the stream before the guard started (since the grasp settled)
+            fills the detector's first window, in s (0: start with an empty window).
 
     Blackboard:
-        reads ``grasp_settled``; writes ``slip_probability`` (NaN until a full window),
-        ``slip_flag``, ``slip_declared``, ``slip_guard_active`` and ``sensor_fault`` (the
-        reason of a sensor fault, empty while the stream is valid).
+        reads ``grasp_settled`` and, when present, ``grasp_settled_at_s``; writes
+        ``slip_probability`` (NaN until a full window), ``slip_flag``, ``slip_declared``,
+        ``slip_guard_active`` and ``sensor_fault`` (the reason of a sensor fault, empty while
+        the stream is valid).
     """
 
     PARAMS = (
@@ -83,6 +92,9 @@ class SlipGuard(Behaviour):
         Param("step_fraction", "float", "A change between consecutive readings beyond this "
               "share of the first one fed is a slip (0: never).", default=0.22, minimum=0.0,
               maximum=10.0),
+        Param("history_s", "float", "Seconds of the stream before the guard started (since "
+              "the grasp settled) that fill the first window (0: none).", default=1.0,
+              minimum=0.0, maximum=10.0),
     )
     READS = (Key("grasp_settled", "True while a settled grasp is held."),)
     WRITES = (
@@ -95,6 +107,9 @@ class SlipGuard(Behaviour):
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
+        # an optional read, so not in READS (the loader would require a writer): trees that
+        # set grasp_settled themselves, without pick or regrip, have no settle time
+        self.blackboard.register_key(key="grasp_settled_at_s", access=Access.READ)
         self._detector: Any = None
         self._aggregator: Any = None
         self._settled_ticks = 0
@@ -150,6 +165,24 @@ class SlipGuard(Behaviour):
             return f"load cell stuck at {force_n!r} N for {self._repeats + 1} samples"
         return None
 
+    def _fill_from_history(self, world: Any, t_s: float | None) -> None:
+        """Feed the detector the valid samples of this settled grasp from the last
+        ``history_s`` before ``t_s`` (without voting on them), when the world keeps a history
+        and the blackboard says when the grasp settled."""
+        span = self.param("history_s")
+        history = getattr(world, "load_cell_history", None)
+        if not span or history is None or t_s is None \
+                or not self.blackboard.exists("grasp_settled_at_s"):
+            return
+        try:
+            settled_at = float(self.blackboard.get("grasp_settled_at_s"))
+        except (TypeError, ValueError):
+            return
+        limit = self.param("max_force_n")
+        for stamp, reading in history(max(settled_at, t_s - span)):
+            if stamp < t_s and math.isfinite(reading) and abs(reading) <= limit:
+                self._detector.update(float(reading))
+
     def _declare(self, message: str, **data: Any) -> Status:
         """Declare slip: a ``slip`` event with ``data`` and the samples fed, and FAILURE."""
         self.feedback_message = message
@@ -195,6 +228,7 @@ class SlipGuard(Behaviour):
             return Status.RUNNING
         if self._reference_n is None:
             self._reference_n = force_n
+            self._fill_from_history(world, t_s)
         if force_n < self.param("lost_fraction") * self._reference_n:
             message = (f"grasp lost: the load cell reads {force_n:.2f} N, under "
                        f"{self.param('lost_fraction'):g} of the {self._reference_n:.2f} N the "

@@ -13,6 +13,7 @@ is read through the wrapper unchanged.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +21,7 @@ import numpy as np
 import py_trees
 
 from ..errors import PluginError
+from ..sim.world import HISTORY_SAMPLES
 from ..tree.spec import PluginChoice
 from .base import Fault
 
@@ -150,6 +152,7 @@ class FaultyWorld:
         self._injector = injector
         self._true_t_s = math.nan
         self._sample = self._read_true()
+        self._history: deque[tuple[float, float]] = deque(maxlen=HISTORY_SAMPLES)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._world, name)
@@ -169,6 +172,7 @@ class FaultyWorld:
             faulted = self._injector.sample(t_s, value_n)
             if faulted is not None:
                 self._sample = faulted
+                self._history.append(faulted)
 
     def load_cell_n(self) -> float:
         """The latest load-cell reading the tree sees (N)."""
@@ -177,6 +181,11 @@ class FaultyWorld:
     def load_cell_sample(self) -> tuple[float, float]:
         """The latest load-cell sample the tree sees: (time stamp in s, reading in N)."""
         return self._sample
+
+    def load_cell_history(self, since_s: float) -> list[tuple[float, float]]:
+        """The samples the tree saw time-stamped after ``since_s``, faults included (a dropout
+        leaves a gap), oldest first."""
+        return [sample for sample in self._history if sample[0] > since_s]
 
     def camera(self, *args: Any, **kwargs: Any) -> Any:
         return self._injector.frame(self._world.camera(*args, **kwargs))

@@ -36,6 +36,7 @@ Fingertip sensing (why slip shows in the normal force, as on the slip rig):
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,8 @@ CAMERA_ALIASES = {"wrist": "wrist_cam"}
 PADS = ("left_pad", "right_pad")
 LOAD_CELL_PERIOD_S = 0.004  # 250 Hz, the paper's acquisition rate
 MAGNET_PERIOD_S = 0.004
+#: How many 20 Hz load-cell samples :meth:`AssemblyWorld.load_cell_history` keeps (10 s).
+HISTORY_SAMPLES = 200
 
 #: Randomization ranges (uniform) used by ``reset`` when ``randomize`` is on; the midpoints
 #: are the values used when it is off.
@@ -197,6 +200,7 @@ class AssemblyWorld:
         self._steps = 0
         self.events: list[MagnetEvent] = []
         self.load_cell_samples: list[tuple[float, float]] = []
+        self._load_cell_history: deque[tuple[float, float]] = deque(maxlen=HISTORY_SAMPLES)
         self.episode: EpisodeParameters | None = None
         self._heavy_start = np.zeros(3)
         #: The largest true (noise-free) load-cell pad normal force since the last reset, N.
@@ -255,6 +259,7 @@ class AssemblyWorld:
         self.gripper.open()
         self.load_cell.reset(seed)
         self.load_cell_samples = []
+        self._load_cell_history.clear()
         self.peak_grip_force_n = 0.0
         self._heavy_start = self.data.xpos[self._body["heavy"]].copy()
 
@@ -327,6 +332,12 @@ class AssemblyWorld:
         """The latest 20 Hz load-cell sample as (its time stamp in s, the reading in N), NaN
         before the first: a reader sees a dropout as a time stamp that stops advancing."""
         return self.load_cell.output_t_s, self.load_cell.output_n
+
+    def load_cell_history(self, since_s: float) -> list[tuple[float, float]]:
+        """The 20 Hz samples time-stamped after ``since_s`` as (time stamp, reading) pairs,
+        oldest first, from the last :data:`HISTORY_SAMPLES` (what a sensor driver's buffer
+        holds: a node that starts watching can read what the stream said before it did)."""
+        return [sample for sample in self._load_cell_history if sample[0] > since_s]
 
     def camera(self, name: str = "wrist_cam", width: int = 640, height: int = 480
                ) -> CameraFrame:
@@ -455,8 +466,9 @@ class AssemblyWorld:
                     force -= kappa * self._left_pad_shear_n()
                 self.load_cell.sample(force, self._steps * model.opt.timestep)
                 if self.load_cell.new_output:
-                    self.load_cell_samples.append((self.load_cell.output_t_s,
-                                                   self.load_cell.output_n))
+                    sample = (self.load_cell.output_t_s, self.load_cell.output_n)
+                    self.load_cell_samples.append(sample)
+                    self._load_cell_history.append(sample)
         self._check_stable()
 
     def _spot_on(self, block: str):
