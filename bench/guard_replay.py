@@ -8,9 +8,11 @@ speed in the fingers) can be replayed through it without the simulator: the dete
 the samples, the aggregator decides, and the guard's lost-grasp and force-step checks (a
 reading under ``lost_fraction`` of the first one; a change between two readings beyond
 ``step_fraction`` of it) run first, as in :class:`~bt_assembly.behaviours.slip_guard.
-SlipGuard`. Slips are found in the true speed as the campaign's monitor finds them
-(:mod:`bt_assembly.campaign`: above 5 mm/s for two samples, merged across gaps under 1 s,
-counted from 5 mm of travel). Per push:
+SlipGuard`. Each push starts with an empty window: a task set holds the push only, so the
+guard's ``history_s`` (samples from before the push filling its first window) is not
+replayed here; campaigns measure it. Slips are found in the true speed as the campaign's
+monitor finds them (:mod:`bt_assembly.campaign`: above 5 mm/s for two samples, merged across
+gaps under 1 s, counted from 5 mm of travel). Per push:
 
 - *caught*: declared during a counted slip or within 1 s after it (or before any slip, within
   1 s of one's onset: early);
