@@ -8,7 +8,9 @@ rotated non-maximum suppression; boxes are scaled back to the frame's pixels, an
 :func:`bt_assembly.vision.pose.estimate_pose` turns each into a table pose.
 
 A detection's confidence is the network's box score times the pose confidence, so a box whose
-depth or size does not look like a block ranks lower.
+depth or size does not look like a block ranks lower; one whose pose confidence is under
+``min_pose_confidence`` is no block at all (a box around the heavy object, for one) and is
+dropped.
 """
 
 from __future__ import annotations
@@ -49,6 +51,8 @@ class YoloObbDetector:
         image_size: the network's input size (long side); default: the training size.
         iou: the rotated-NMS overlap threshold.
         max_per_class: keep at most this many boxes of each color (the scene has one of each).
+        min_pose_confidence: drop boxes whose pose confidence is lower (their depth or size is
+            nothing like a block's).
 
     Raises:
         UsageError: for missing or corrupted weights, or parameters out of range.
@@ -61,14 +65,21 @@ class YoloObbDetector:
               maximum=1.0, blackboard=False),
         Param("image_size", "int", "Network input size (long side); the training size when null.",
               default=None, minimum=32, maximum=1280, blackboard=False),
+        Param("min_pose_confidence", "float", "Boxes whose pose (depth, size) is less like a "
+              "block's than this are dropped.", default=0.1, minimum=0.0, maximum=1.0,
+              blackboard=False),
     )
 
     def __init__(self, weights: str | Path | None = None, confidence: float = 0.25,
-                 image_size: int | None = None, iou: float = 0.5, max_per_class: int = 3):
+                 image_size: int | None = None, iou: float = 0.5, max_per_class: int = 3,
+                 min_pose_confidence: float = 0.1):
         import torch
 
-        if not 0.0 <= confidence <= 1.0:
-            raise UsageError(f"yolo_obb: confidence must be in [0, 1], got {confidence}")
+        for name, value in (("confidence", confidence),
+                            ("min_pose_confidence", min_pose_confidence)):
+            if not 0.0 <= value <= 1.0:
+                raise UsageError(f"yolo_obb: {name} must be in [0, 1], got {value}")
+        self.min_pose_confidence = float(min_pose_confidence)
         self.weights = Path(weights) if weights is not None else DEFAULT_WEIGHTS
         state, self.metadata = load_weights(self.weights)
         self.names = list(self.metadata["names"])
@@ -116,10 +127,12 @@ class YoloObbDetector:
             color = self.names[int(cls)]
             if counts.get(color, 0) >= self.max_per_class:
                 continue
-            counts[color] = counts.get(color, 0) + 1
             box = box_from_xywhr(x, y, w, h, r)
             estimate = estimate_pose(box, frame)
             pose_confidence = estimate.confidence if estimate is not None else 0.0
+            if estimate is not None and pose_confidence < self.min_pose_confidence:
+                continue
+            counts[color] = counts.get(color, 0) + 1
             detections.append(Detection(color, float(score) * pose_confidence, box,
                                         estimate.pose if estimate is not None else None))
         detections.sort(key=lambda d: -d.confidence)
