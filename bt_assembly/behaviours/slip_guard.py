@@ -39,11 +39,14 @@ class SlipGuard(Behaviour):
       live one's noise spans several quantization steps, so this does not happen by chance);
     - never SUCCESS: run it in a ``parallel`` beside the guarded motion, which ends the guard.
 
-    A guard that starts while the grasp has been settled for a while (beside a push that
-    follows the pick) is not blind for its first window: it first feeds the detector the
-    samples of the last ``history_s`` that the load cell gave since the grasp settled
-    (``grasp_settled_at_s``, from the world's sample buffer), so a slip in its first second
-    is judged on a full window. Those samples are not voted on.
+    With ``history_s``, a guard that starts while the grasp has been settled for a while
+    (beside a push that follows the pick) is not blind for its first window: it first feeds
+    the detector the samples of the last ``history_s`` that the load cell gave since the
+    grasp settled (``grasp_settled_at_s``, from the world's sample buffer), so a slip in its
+    first second is judged on a full window. Those samples are not voted on. It is off by
+    default: with the task-trained LSTMs, which never saw a window spanning the start of the
+    push, ``history_s: 1.0`` raised the false declarations of 100 nominal episodes from 1 to
+    9 (it caught one more of 30 tugs).
 
     Put it beside the push:
 
@@ -69,7 +72,8 @@ class SlipGuard(Behaviour):
             recorded gentle pushes before their first slip (largest 0.20 of the grip) and
             below the breakaways of the fast slips a tug causes.
         history_s: how much of the stream before the guard started (since the grasp settled)
-            fills the detector's first window, in s (0: start with an empty window).
+            fills the detector's first window, in s (0, the default: start with an empty
+            window).
 
     Blackboard:
         reads ``grasp_settled`` and, when present, ``grasp_settled_at_s``; writes
@@ -93,7 +97,7 @@ class SlipGuard(Behaviour):
               "share of the first one fed is a slip (0: never).", default=0.22, minimum=0.0,
               maximum=10.0),
         Param("history_s", "float", "Seconds of the stream before the guard started (since "
-              "the grasp settled) that fill the first window (0: none).", default=1.0,
+              "the grasp settled) that fill the first window (0: none).", default=0.0,
               minimum=0.0, maximum=10.0),
     )
     READS = (Key("grasp_settled", "True while a settled grasp is held."),)
