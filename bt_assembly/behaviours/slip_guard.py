@@ -45,8 +45,8 @@ class SlipGuard(Behaviour):
     grasp settled (``grasp_settled_at_s``, from the world's sample buffer), so a slip in its
     first second is judged on a full window. Those samples are not voted on. It is off by
     default: with the task-trained LSTMs, which never saw a window spanning the start of the
-    push, ``history_s: 1.0`` raised the false declarations of 100 nominal episodes from 1 to
-    9 (it caught one more of 30 tugs).
+    push, ``history_s: 1.0`` raised the false declarations of 100 nominal episodes of
+    ``trees/assembly.yaml`` from 1 to 9 (README, the task's campaigns).
 
     Put it beside the push:
 
