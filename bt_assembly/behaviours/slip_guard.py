@@ -241,7 +241,7 @@ class SlipGuard(Behaviour):
             return self._declare(message, cause="grasp_lost", force_n=force_n)
         previous, self._previous_n = self._previous_n, force_n
         step = self.param("step_fraction") * self._reference_n
-        if step and previous is not None and abs(force_n - previous) > step:
+        if step > 0 and previous is not None and abs(force_n - previous) > step:
             message = (f"force step: the load cell went from {previous:.2f} to {force_n:.2f} N "
                        f"in one sample, more than {self.param('step_fraction'):g} of the "
                        f"{self._reference_n:.2f} N the guard started with")
