@@ -5,7 +5,8 @@ Detectors trained on different inputs miss different slips. On the task's valida
 (``bench/guard_replay.py``) the paper's LSTM on the raw force misses slips that begin after the
 grip level has shifted (a window of the new level looks like no window it was trained on),
 while the same network on the force gradient, blind to the level, catches those and misses
-others; the mean of their probabilities misses none of the 298 pushes there.
+others; the mean of their probabilities, with a 6-of-10 vote and the guard's force-step
+check, misses none of the 298 pushes there.
 
 In a tree file the members are plugin choices, validated like any other (names, parameters,
 with the file and line of a mistake):
