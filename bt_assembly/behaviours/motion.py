@@ -812,34 +812,51 @@ class Push(TaskBehaviour):
 
     def plan(self) -> Plan:
         direction = unit_xy(self.param("direction"), "direction")
-        if self.param("contact_drop") > 0:
-            yield from self._plan_from_contact(direction)
-            return
+        along = np.array([direction[0], direction[1], 0.0])
         here, _ = self.reference()
-        if self.param("start") == "last_goal":
-            goal = self.read("push_goal", "a push with start: here writes it")
-            try:
-                origin = np.array([float(v) for v in goal], dtype=float)[:3]
-            except (TypeError, ValueError):
-                raise StepFailed(f"the blackboard key 'push_goal' is malformed: {goal!r}"[:160]
-                                 ) from None
-            if origin.shape != (3,):
-                raise StepFailed(f"the blackboard key 'push_goal' is malformed: {goal!r}")
-            origin[2] = here[2]
+        if self.param("contact_drop") > 0:
+            contact, origin = self._contact_test(), here
         else:
-            origin = here
-        target = origin + self.param("distance_m") * np.array([direction[0], direction[1], 0.0])
+            contact, origin = None, self._start_point(here)
         self.write("push_direction", [float(direction[0]), float(direction[1]), 0.0])
-        self.write("push_goal", [round(float(v), 6) for v in target])
         self._heavy_before = self.world.heavy_displacement_m()
+        felt = ""
+        if contact is not None:
+            approach = self.param("max_approach_m")
+            feel = Move(here + approach * along, None, speed_m_s=self.param("speed_m_s"),
+                        settle_s=0.0, label="feel for contact", until=contact)
+            yield feel
+            if not feel.stopped_early:
+                raise StepFailed(f"no contact felt within {approach:.2f} m: the load cell "
+                                 f"never fell {self.param('contact_drop'):.0%} within 2 s")
+            origin, _ = self.reference()
+            felt = f"contact after {float(np.dot(origin - here, along)) * 1000:.0f} mm, "
+        target = origin + self.param("distance_m") * along
+        self.write("push_goal", [round(float(v), 6) for v in target])
         yield Move(target, None, speed_m_s=self.param("speed_m_s"),
                    settle_s=self.param("settle_s"), label="push")
         moved = self.world.heavy_displacement_m() - self._heavy_before
-        self.feedback_message = f"pushed; heavy object moved {moved * 1000:.0f} mm"
+        self.feedback_message = f"pushed; {felt}heavy object moved {moved * 1000:.0f} mm"
 
-    def _plan_from_contact(self, direction: np.ndarray) -> Plan:
-        """Feel for the object along ``direction``, then push ``distance_m`` from the contact."""
-        along = np.array([direction[0], direction[1], 0.0])
+    def _start_point(self, here: np.ndarray) -> np.ndarray:
+        """Where ``distance_m`` counts from: the TCP, or the last push's goal at its height."""
+        if self.param("start") != "last_goal":
+            return here
+        goal = self.read("push_goal", "a push with start: here writes it")
+        try:
+            origin = np.array([float(v) for v in goal], dtype=float)[:3]
+        except (TypeError, ValueError):
+            raise StepFailed(f"the blackboard key 'push_goal' is malformed: {goal!r}"[:160]
+                             ) from None
+        if origin.shape != (3,):
+            raise StepFailed(f"the blackboard key 'push_goal' is malformed: {goal!r}")
+        origin[2] = here[2]
+        return origin
+
+    def _contact_test(self) -> Any:
+        """``until`` for the feeling move: the reading ``contact_drop`` below the largest of
+        its last 40 (2 s) for two samples in a row. A grip's slow relaxation in free motion is
+        not a contact, the resistance building up as the push meets the object is."""
         start_n = float(self.world.load_cell_n())
         if not (math.isfinite(start_n) and start_n > 0):
             raise StepFailed(f"no valid load-cell reading to feel for contact with "
@@ -847,32 +864,12 @@ class Push(TaskBehaviour):
         drop, recent, low = self.param("contact_drop"), deque([start_n], maxlen=40), [0]
 
         def contact(node: TaskBehaviour) -> bool:
-            # against the largest of the last 40 readings (2 s): a grip's slow relaxation in
-            # free motion is not a contact, the resistance building up as the push meets it is
             reading = float(node.world.load_cell_n())
             low[0] = low[0] + 1 if reading < (1.0 - drop) * max(recent) else 0
             recent.append(reading)
             return low[0] >= 2
 
-        here, _ = self.reference()
-        self.write("push_direction", [float(direction[0]), float(direction[1]), 0.0])
-        self._heavy_before = self.world.heavy_displacement_m()
-        approach = self.param("max_approach_m")
-        feel = Move(here + approach * along, None, speed_m_s=self.param("speed_m_s"),
-                    settle_s=0.0, label="feel for contact", until=contact)
-        yield feel
-        if not feel.stopped_early:
-            raise StepFailed(f"no contact felt within {approach:.2f} m: the load cell never "
-                             f"fell {drop:.0%} within 2 s")
-        contact_at, _ = self.reference()
-        target = contact_at + self.param("distance_m") * along
-        self.write("push_goal", [round(float(v), 6) for v in target])
-        yield Move(target, None, speed_m_s=self.param("speed_m_s"),
-                   settle_s=self.param("settle_s"), label="push")
-        moved = self.world.heavy_displacement_m() - self._heavy_before
-        travel = float(np.dot(contact_at - here, along))
-        self.feedback_message = (f"pushed; contact after {travel * 1000:.0f} mm, heavy object "
-                                 f"moved {moved * 1000:.0f} mm")
+        return contact
 
 
 # ----------------------------------------------------------------------------- back_off
