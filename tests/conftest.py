@@ -11,7 +11,7 @@ import pytest
 
 os.environ["BT_ASSEMBLY_PLUGINS"] = "builtin"
 
-from bt_assembly import load_registry, load_tree_text
+from bt_assembly import hookimpl, load_registry, load_tree_text
 from bt_assembly.runner import Runner
 from bt_assembly.slip.detector import WindowDetector
 
@@ -109,3 +109,66 @@ class ScriptedCell:
 
     def load_cell_n(self):
         return self.readings[min(self.ticks, len(self.readings) - 1)]
+
+
+class ClockedCell:
+    """A scene with a clock and a time-stamped 20 Hz load cell playing a list of readings, with
+    a little alternating noise (``noise_n``), as a live sensor has, and a buffer of its samples
+    as the assembly world keeps; ``fail_at_s`` makes its step raise."""
+
+    PARAMS = None
+    PERIOD_S = 0.05
+
+    def __init__(self, readings=(), fail_at_s=None, noise_n=0.005, **_):
+        self.readings = list(readings)
+        self.fail_at_s = fail_at_s
+        self.noise_n = noise_n
+        self.ticks = 0
+        self.closed = False
+
+    def reset(self, seed):
+        self.ticks = 0
+
+    @property
+    def time_s(self):
+        return self.ticks * self.PERIOD_S
+
+    def step(self, period_s):
+        if self.fail_at_s is not None and self.time_s >= self.fail_at_s:
+            raise RuntimeError("physics diverged")
+        self.ticks += 1
+
+    def close(self):
+        self.closed = True
+
+    def _sample(self, k):
+        value = self.readings[min(k, len(self.readings) - 1)]
+        return k * self.PERIOD_S, value + (self.noise_n if k % 2 else 0.0)
+
+    def load_cell_sample(self):
+        return self._sample(self.ticks)
+
+    def load_cell_n(self):
+        return self.load_cell_sample()[1]
+
+    def load_cell_history(self, since_s):
+        return [s for s in map(self._sample, range(self.ticks + 1)) if s[0] > since_s]
+
+
+class CellPlugin:
+    """The scripted scenes (``scripted_cell``, ``clocked_cell``) and the ``below`` detector."""
+
+    @hookimpl
+    def bt_assembly_register_scenes(self, register):
+        register("scripted_cell", ScriptedCell)
+        register("clocked_cell", ClockedCell)
+
+    @hookimpl
+    def bt_assembly_register_slip_detectors(self, register):
+        register("below", BelowDetector)
+
+
+@pytest.fixture(scope="session")
+def cell_registry():
+    """The built-in plugins and :class:`CellPlugin`."""
+    return load_registry("builtin", extra=[("cells", CellPlugin())])

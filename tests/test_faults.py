@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from bt_assembly import hookimpl, load_registry, load_tree_text
+from bt_assembly import load_tree_text
 from bt_assembly.errors import TreeError
 from bt_assembly.faults import InjectedFault
 from bt_assembly.faults.camera import CameraBlack, CameraMissing, CameraUnavailable, DepthHoles
@@ -17,59 +17,9 @@ from bt_assembly.faults.sensor import LoadCellDrift, LoadCellNoise
 from bt_assembly.protocols import CameraFrame
 from bt_assembly.runner import WORLD_PATH, Runner
 
-from conftest import BelowDetector, Recorder
+from conftest import ClockedCell, Recorder
 
 PERIOD_S = 0.05
-
-
-class ClockedCell:
-    """A scene with a clock and a time-stamped 20 Hz load cell playing a list of readings
-    (a little alternating noise, as a live sensor has); ``fail_at_s`` makes its step raise."""
-
-    PARAMS = None
-
-    def __init__(self, readings=(), fail_at_s=None, **_):
-        self.readings = list(readings)
-        self.fail_at_s = fail_at_s
-        self.ticks = 0
-        self.closed = False
-
-    def reset(self, seed):
-        self.ticks = 0
-
-    @property
-    def time_s(self):
-        return self.ticks * PERIOD_S
-
-    def step(self, period_s):
-        if self.fail_at_s is not None and self.time_s >= self.fail_at_s:
-            raise RuntimeError("physics diverged")
-        self.ticks += 1
-
-    def close(self):
-        self.closed = True
-
-    def load_cell_sample(self):
-        value = self.readings[min(self.ticks, len(self.readings) - 1)]
-        return self.time_s, value + (0.005 if self.ticks % 2 else 0.0)
-
-    def load_cell_n(self):
-        return self.load_cell_sample()[1]
-
-
-class Plugin:
-    @hookimpl
-    def bt_assembly_register_scenes(self, register):
-        register("clocked_cell", ClockedCell)
-
-    @hookimpl
-    def bt_assembly_register_slip_detectors(self, register):
-        register("below", BelowDetector)
-
-
-@pytest.fixture(scope="module")
-def fault_registry():
-    return load_registry("builtin", extra=[("fault_test", Plugin())])
 
 
 def guard_tree(faults: str, readings=(2.0,) * 200, scene_params: str = "") -> str:
@@ -97,9 +47,9 @@ def run_guard(registry, faults: str, max_ticks: int = 120, **tree):
 # -- the faults: section --------------------------------------------------------------------
 
 
-def test_faults_section_is_validated_and_filled_with_defaults(fault_registry):
+def test_faults_section_is_validated_and_filled_with_defaults(cell_registry):
     spec = load_tree_text(guard_tree("  - load_cell_stuck: {at_s: 1.0}\n  - tug: {when: "
-                                     "grasp_settled}"), fault_registry, file="f.yaml")
+                                     "grasp_settled}"), cell_registry, file="f.yaml")
     stuck, tug = spec.faults
     assert (stuck.name, stuck.params["at_s"], stuck.params["duration_s"]) == (
         "load_cell_stuck", 1.0, None)
@@ -119,14 +69,14 @@ def test_faults_section_is_validated_and_filled_with_defaults(fault_registry):
     ("  - [tug]", r"a fault is one \{TYPE: \{params\}\} mapping"),
     ("  - tug: 3", r"fault 'tug' expects a mapping of parameters, got int"),
 ])
-def test_bad_fault_entries_are_located_errors(fault_registry, entry, message):
+def test_bad_fault_entries_are_located_errors(cell_registry, entry, message):
     with pytest.raises(TreeError, match=message):
-        load_tree_text(guard_tree(entry), fault_registry, file="f.yaml")
+        load_tree_text(guard_tree(entry), cell_registry, file="f.yaml")
 
 
-def test_faults_must_be_a_list(fault_registry):
+def test_faults_must_be_a_list(cell_registry):
     with pytest.raises(TreeError, match=r"'faults' is a list"):
-        load_tree_text("version: 1\nfaults: {tug: {}}\nroot: success\n", fault_registry)
+        load_tree_text("version: 1\nfaults: {tug: {}}\nroot: success\n", cell_registry)
 
 
 # -- load-cell faults and the slip guard's reactions ---------------------------------------
@@ -140,8 +90,8 @@ def test_faults_must_be_a_list(fault_registry):
     ("load_cell_spikes: {at_s: 1.0, kind: inf}", "load cell reads inf N", 1.05),
     ("load_cell_spikes: {at_s: 1.0, kind: out_of_range}", "load cell reads 500.0 N", 1.05),
 ])
-def test_invalid_stream_is_a_sensor_fault_never_no_slip(fault_registry, fault, reason, at_s):
-    result, events, records = run_guard(fault_registry, f"  - {fault}")
+def test_invalid_stream_is_a_sensor_fault_never_no_slip(cell_registry, fault, reason, at_s):
+    result, events, records = run_guard(cell_registry, f"  - {fault}")
     assert result.outcome == "FAILURE"
     kinds = [e["kind"] for e in events]
     assert kinds[0] == "fault_start" and "sensor_fault" in kinds and "slip" not in kinds
@@ -151,14 +101,14 @@ def test_invalid_stream_is_a_sensor_fault_never_no_slip(fault_registry, fault, r
     assert records[-1]["type"] == "end"  # the run ended cleanly, the log complete
 
 
-def test_without_faults_the_same_stream_is_watched_to_the_tick_limit(fault_registry):
-    result, events, _ = run_guard(fault_registry, "  - load_cell_noise: {at_s: 0, std_n: 0}")
+def test_without_faults_the_same_stream_is_watched_to_the_tick_limit(cell_registry):
+    result, events, _ = run_guard(cell_registry, "  - load_cell_noise: {at_s: 0, std_n: 0}")
     assert result.outcome == "TICK_LIMIT"
     assert [e["kind"] for e in events] == ["fault_start"]
 
 
-def test_a_dropout_that_ends_in_time_is_ridden_out(fault_registry):
-    result, events, _ = run_guard(fault_registry,
+def test_a_dropout_that_ends_in_time_is_ridden_out(cell_registry):
+    result, events, _ = run_guard(cell_registry,
                                   "  - load_cell_dropout: {at_s: 1.0, duration_s: 0.1}")
     assert result.outcome == "TICK_LIMIT"
     assert [e["kind"] for e in events] == ["fault_start", "fault_end"]
@@ -177,14 +127,14 @@ def test_drift_and_noise_change_the_reading_reproducibly():
     assert 0.08 < np.std(first) < 0.12
 
 
-def test_faulty_reading_is_what_the_log_records(fault_registry):
-    _, _, records = run_guard(fault_registry, "  - load_cell_drift: {at_s: 0.5, rate_n_per_s: "
+def test_faulty_reading_is_what_the_log_records(cell_registry):
+    _, _, records = run_guard(cell_registry, "  - load_cell_drift: {at_s: 0.5, rate_n_per_s: "
                                               "1.0}", max_ticks=30)
     ticks = [r for r in records if r.get("type") == "tick"]
     assert all("world" not in r for r in ticks)  # the clocked cell has no telemetry
     spec = load_tree_text(guard_tree("  - load_cell_drift: {at_s: 0.5, rate_n_per_s: 1.0}"),
-                          fault_registry)
-    runner = Runner(spec, fault_registry)
+                          cell_registry)
+    runner = Runner(spec, cell_registry)
     runner.start()
     for _ in range(20):
         runner.tick()
@@ -197,9 +147,9 @@ def test_faulty_reading_is_what_the_log_records(fault_registry):
 # -- contained exceptions -------------------------------------------------------------------
 
 
-def test_plugin_that_raises_is_that_nodes_failure_with_its_path(fault_registry):
+def test_plugin_that_raises_is_that_nodes_failure_with_its_path(cell_registry):
     result, events, records = run_guard(
-        fault_registry, "  - plugin_raises: {at_s: 0.0, role: slip_detector, call: 3}")
+        cell_registry, "  - plugin_raises: {at_s: 0.0, role: slip_detector, call: 3}")
     assert result.outcome == "FAILURE"
     (fault,) = [e for e in events if e["kind"] == "fault"]
     assert fault["node"] == "slip_guard"
@@ -210,10 +160,10 @@ def test_plugin_that_raises_is_that_nodes_failure_with_its_path(fault_registry):
     assert records[-1]["type"] == "end"
 
 
-def test_world_that_raises_ends_the_run_with_failure_and_a_complete_log(fault_registry):
-    spec = load_tree_text(guard_tree("  []", scene_params=", fail_at_s: 0.5"), fault_registry)
+def test_world_that_raises_ends_the_run_with_failure_and_a_complete_log(cell_registry):
+    spec = load_tree_text(guard_tree("  []", scene_params=", fail_at_s: 0.5"), cell_registry)
     recorder = Recorder()
-    runner = Runner(spec, fault_registry, observers=[recorder])
+    runner = Runner(spec, cell_registry, observers=[recorder])
     result = runner.run(100)
     assert result.outcome == "FAILURE" and result.ticks == 11
     (fault,) = [e for r in recorder.records if r.get("type") == "tick" for e in r["events"]]
@@ -222,11 +172,11 @@ def test_world_that_raises_ends_the_run_with_failure_and_a_complete_log(fault_re
                                     "time_s": pytest.approx(0.55), "faults": 1}
 
 
-def test_faulty_plugin_forwards_everything_else(fault_registry):
+def test_faulty_plugin_forwards_everything_else(cell_registry):
     from bt_assembly.faults.injector import FaultInjector
 
     spec = load_tree_text(guard_tree("  - plugin_raises: {at_s: 0.0, role: vision}"),
-                          fault_registry)
+                          cell_registry)
 
     class Vision:
         threshold = 0.5
@@ -235,7 +185,7 @@ def test_faulty_plugin_forwards_everything_else(fault_registry):
             return ["seen"]
 
     context = type("Context", (), {"record": lambda *a, **k: None})()
-    injector = FaultInjector(spec.faults, fault_registry, 0, context)
+    injector = FaultInjector(spec.faults, cell_registry, 0, context)
     vision = injector.wrap_service("vision", Vision())
     assert injector.wrap_service("slip_detector", "untouched") == "untouched"
     assert vision.threshold == 0.5
@@ -382,7 +332,7 @@ root:
     assert 5.0 < peak <= 6.0  # a 20 mm closure squeezes about 13.5 N without the limit
 
 
-def test_no_reading_means_nothing_is_faulted(fault_registry):
+def test_no_reading_means_nothing_is_faulted(cell_registry):
     from bt_assembly.faults.injector import FaultyWorld
 
     class Nothing:

@@ -9,28 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from bt_assembly import hookimpl, load_registry, load_tree_text
+from bt_assembly import load_tree_text
 from bt_assembly.errors import TreeError, UsageError
 from bt_assembly.runner import Runner
 from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.neural import LstmDetector
 
-from conftest import BelowDetector, Recorder, ScriptedCell
-
-
-class Plugin:
-    @hookimpl
-    def bt_assembly_register_slip_detectors(self, register):
-        register("below", BelowDetector)
-
-    @hookimpl
-    def bt_assembly_register_scenes(self, register):
-        register("scripted_cell", ScriptedCell)
-
-
-@pytest.fixture(scope="module")
-def registry():
-    return load_registry("builtin", extra=[("ensemble_test", Plugin())])
+from conftest import BelowDetector, Recorder
 
 
 def stream(detector, readings):
@@ -103,7 +88,7 @@ root:
 """
 
 
-def test_members_are_validated_with_file_and_line(registry):
+def test_members_are_validated_with_file_and_line(cell_registry):
     text = guard_tree("""    name: ensemble
     params:
       members:
@@ -112,7 +97,7 @@ def test_members_are_validated_with_file_and_line(registry):
         - ensemble
       combine: mean""")
     with pytest.raises(TreeError) as caught:
-        load_tree_text(text, registry, file="ens.yaml")
+        load_tree_text(text, cell_registry, file="ens.yaml")
     message = str(caught.value)
     assert "ens.yaml:9:" in message and "unknown slip detector 'belw'" in message
     assert "did you mean 'below'" in message
@@ -120,13 +105,13 @@ def test_members_are_validated_with_file_and_line(registry):
     assert "ens.yaml:11:" in message and "a 'ensemble' cannot be a member" in message
 
 
-def test_an_empty_member_list_is_a_load_error(registry):
+def test_an_empty_member_list_is_a_load_error(cell_registry):
     text = guard_tree("    name: ensemble\n    params: {members: []}")
     with pytest.raises(TreeError, match="needs at least one member"):
-        load_tree_text(text, registry, file="ens.yaml")
+        load_tree_text(text, cell_registry, file="ens.yaml")
 
 
-def test_the_runner_builds_the_members_and_the_guard_uses_them(registry):
+def test_the_runner_builds_the_members_and_the_guard_uses_them(cell_registry):
     # the load cell reads 3 N for ten periods, then 0.9 N; one member flags under 1 N, the
     # other never (under 0.5 N): the mean is 0.5, flagged at a threshold of 0.5, so the vote
     # declares on its seventh flag
@@ -135,11 +120,11 @@ def test_the_runner_builds_the_members_and_the_guard_uses_them(registry):
       members:
         - {name: below, params: {}}
         - {name: below, params: {limit: 0.5}}""")
-    spec = load_tree_text(text, registry, file="ens.yaml")
+    spec = load_tree_text(text, cell_registry, file="ens.yaml")
     members = spec.plugins["slip_detector"][0].params["members"]
     assert [m["name"] for m in members] == ["below", "below"]
     recorder = Recorder()
-    result = Runner(spec, registry, observers=[recorder]).run(60)
+    result = Runner(spec, cell_registry, observers=[recorder]).run(60)
     assert result.outcome == "FAILURE"
     (slip,) = [e for r in recorder.records if r.get("type") == "tick" for e in r["events"]]
     assert slip["kind"] == "slip" and slip["time_s"] == pytest.approx((10 + 6) * 0.05)

@@ -8,44 +8,10 @@ import math
 
 import pytest
 
-from bt_assembly import hookimpl, load_registry, load_tree_text
+from bt_assembly import load_tree_text
 from bt_assembly.runner import Runner
 
-from conftest import BelowDetector, Recorder, ScriptedCell
-
-
-class StampedCell(ScriptedCell):
-    """ScriptedCell with a clock, time-stamped samples and a sample buffer, as the assembly
-    world has (one sample per 50 ms period)."""
-
-    @property
-    def time_s(self):
-        return self.ticks * 0.05
-
-    def _reading(self, k):
-        return self.readings[min(k, len(self.readings) - 1)]
-
-    def load_cell_sample(self):
-        return self.time_s, self._reading(self.ticks)
-
-    def load_cell_history(self, since_s):
-        return [(k * 0.05, self._reading(k)) for k in range(self.ticks + 1) if k * 0.05 > since_s]
-
-
-class Plugin:
-    @hookimpl
-    def bt_assembly_register_scenes(self, register):
-        register("scripted_cell", ScriptedCell)
-        register("stamped_cell", StampedCell)
-
-    @hookimpl
-    def bt_assembly_register_slip_detectors(self, register):
-        register("below", BelowDetector)
-
-
-@pytest.fixture(scope="module")
-def guard_registry():
-    return load_registry("builtin", extra=[("guard_test", Plugin())])
+from conftest import Recorder
 
 
 def run_guard(registry, readings, *, settled=True, aggregator="", max_ticks=60, stuck=0,
@@ -70,32 +36,32 @@ root:
     return result, events
 
 
-def test_steady_force_never_declares_slip(guard_registry):
-    result, events = run_guard(guard_registry, [2.0] * 80)
+def test_steady_force_never_declares_slip(cell_registry):
+    result, events = run_guard(cell_registry, [2.0] * 80)
     assert result.outcome == "TICK_LIMIT"
     assert events == []
 
 
-def test_vote_declares_on_the_seventh_flag(guard_registry):
+def test_vote_declares_on_the_seventh_flag(cell_registry):
     readings = [2.0] * 10 + [0.9] * 30
-    result, events = run_guard(guard_registry, readings)
+    result, events = run_guard(cell_registry, readings)
     assert result.outcome == "FAILURE"
     (slip,) = [e for e in events if e["kind"] == "slip"]
     # the detector flags from the first low sample (tick 10); the vote needs 7 flags
     assert slip["time_s"] == pytest.approx((10 + 6) * 0.05)
 
 
-def test_cusum_from_the_tree_file_declares_sooner(guard_registry):
+def test_cusum_from_the_tree_file_declares_sooner(cell_registry):
     readings = [2.0] * 10 + [0.9] * 30
-    _, events = run_guard(guard_registry, readings, aggregator=(
+    _, events = run_guard(cell_registry, readings, aggregator=(
         "  slip_aggregator: {name: cusum, params: {drift: 0.5, threshold: 2.0}}"))
     (slip,) = [e for e in events if e["kind"] == "slip"]
     assert slip["time_s"] == pytest.approx((10 + 3) * 0.05)
 
 
-def test_losing_the_squeeze_is_a_lost_grasp_declared_at_once(guard_registry):
+def test_losing_the_squeeze_is_a_lost_grasp_declared_at_once(cell_registry):
     readings = [2.0] * 10 + [0.3] * 30
-    result, events = run_guard(guard_registry, readings)
+    result, events = run_guard(cell_registry, readings)
     assert result.outcome == "FAILURE"
     (slip,) = events
     assert slip["kind"] == "slip" and slip["data"]["cause"] == "grasp_lost"
@@ -103,9 +69,9 @@ def test_losing_the_squeeze_is_a_lost_grasp_declared_at_once(guard_registry):
     assert "grasp lost: the load cell reads 0.30 N, under 0.3 of the 2.00 N" in slip["message"]
 
 
-def test_a_breakaway_step_is_declared_at_once(guard_registry):
+def test_a_breakaway_step_is_declared_at_once(cell_registry):
     readings = [2.0] * 10 + [2.5] * 30
-    result, events = run_guard(guard_registry, readings, step=0.22)
+    result, events = run_guard(cell_registry, readings, step=0.22)
     assert result.outcome == "FAILURE"
     (slip,) = events
     assert slip["kind"] == "slip" and slip["data"]["cause"] == "force_step"
@@ -114,47 +80,47 @@ def test_a_breakaway_step_is_declared_at_once(guard_registry):
         in slip["message"]
 
 
-def test_steps_within_the_fraction_are_left_to_the_detector(guard_registry):
+def test_steps_within_the_fraction_are_left_to_the_detector(cell_registry):
     # 0.4 N steps on a 2 N grip are 20 %: under the 22 % the check needs
     readings = [2.0, 2.4] * 40
-    result, events = run_guard(guard_registry, readings, step=0.22)
+    result, events = run_guard(cell_registry, readings, step=0.22)
     assert result.outcome == "TICK_LIMIT"
     assert events == []
     # the same stream with the check off, and a falling step with it on
-    assert run_guard(guard_registry, [2.0] * 10 + [2.5] * 30)[0].outcome == "TICK_LIMIT"
-    _, events = run_guard(guard_registry, [2.0] * 10 + [1.5] * 30, step=0.22)
+    assert run_guard(cell_registry, [2.0] * 10 + [2.5] * 30)[0].outcome == "TICK_LIMIT"
+    _, events = run_guard(cell_registry, [2.0] * 10 + [1.5] * 30, step=0.22)
     assert [e["data"]["cause"] for e in events] == ["force_step"]
 
 
-def test_inactive_without_a_settled_grasp(guard_registry):
-    result, events = run_guard(guard_registry, [0.1] * 80, settled=False)
+def test_inactive_without_a_settled_grasp(cell_registry):
+    result, events = run_guard(cell_registry, [0.1] * 80, settled=False)
     assert result.outcome == "TICK_LIMIT"
     assert events == []
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, 1e6])
-def test_invalid_reading_is_a_sensor_fault_not_no_slip(guard_registry, bad):
-    result, events = run_guard(guard_registry, [2.0] * 5 + [bad] * 10)
+def test_invalid_reading_is_a_sensor_fault_not_no_slip(cell_registry, bad):
+    result, events = run_guard(cell_registry, [2.0] * 5 + [bad] * 10)
     assert result.outcome == "FAILURE"
     assert [e["kind"] for e in events] == ["sensor_fault"]
     assert "sensor fault" in events[0]["message"]
 
 
-def test_repeated_identical_readings_are_a_stuck_sensor(guard_registry):
+def test_repeated_identical_readings_are_a_stuck_sensor(cell_registry):
     readings = [2.0 + 0.01 * (i % 3) for i in range(10)] + [2.5] * 30
-    result, events = run_guard(guard_registry, readings, stuck=10)
+    result, events = run_guard(cell_registry, readings, stuck=10)
     assert result.outcome == "FAILURE"
     (fault,) = events
     assert fault["kind"] == "sensor_fault" and "stuck at 2.5 N for 10 samples" in fault["message"]
     assert fault["time_s"] == pytest.approx((10 + 9) * 0.05)
 
 
-def test_unknown_aggregator_is_a_load_error(guard_registry):
+def test_unknown_aggregator_is_a_load_error(cell_registry):
     from bt_assembly.errors import TreeError
 
     with pytest.raises(TreeError, match=r"slip_aggregator: unknown .*'votes'.*did you mean"):
         load_tree_text("version: 1\nplugins:\n  slip_aggregator: votes\nroot: success\n",
-                       guard_registry, file="t.yaml")
+                       cell_registry, file="t.yaml")
 
 
 def declared_after_a_wait(registry, history_s, settled_at_s):
@@ -162,7 +128,7 @@ def declared_after_a_wait(registry, history_s, settled_at_s):
     the start (a 10-sample window)."""
     text = f"""
 version: 1
-scene: {{name: stamped_cell, params: {{readings: {[0.9] * 80}}}}}
+scene: {{name: clocked_cell, params: {{readings: {[0.9] * 80}, noise_n: 0.0}}}}
 plugins:
   slip_detector: {{name: below, params: {{window_size: 10}}}}
 blackboard: {{grasp_settled: true, grasp_settled_at_s: {settled_at_s}}}
@@ -182,13 +148,13 @@ root:
     return slip["time_s"]
 
 
-def test_the_first_window_is_filled_from_the_stream_since_the_grasp_settled(guard_registry):
-    empty = declared_after_a_wait(guard_registry, history_s=0.0, settled_at_s=0.0)
-    full = declared_after_a_wait(guard_registry, history_s=1.0, settled_at_s=0.0)
+def test_the_first_window_is_filled_from_the_stream_since_the_grasp_settled(cell_registry):
+    empty = declared_after_a_wait(cell_registry, history_s=0.0, settled_at_s=0.0)
+    full = declared_after_a_wait(cell_registry, history_s=1.0, settled_at_s=0.0)
     # nine earlier samples complete the first window: the vote starts nine samples sooner
     assert empty - full == pytest.approx(9 * 0.05)
     # the grasp settled 0.2 s before the guard started: only the samples after it count
     # (0.85, 0.90 and 0.95 s)
-    recent = declared_after_a_wait(guard_registry, history_s=1.0, settled_at_s=0.8)
+    recent = declared_after_a_wait(cell_registry, history_s=1.0, settled_at_s=0.8)
     assert empty - recent == pytest.approx(3 * 0.05)
 
