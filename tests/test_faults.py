@@ -296,6 +296,53 @@ def test_tug_pushes_the_block_for_its_duration_then_lets_go(world):
     assert Tug(at_s=0.0).start(world, {}) == "no block held: nothing to tug"
 
 
+class _Fingers:
+    """A world whose fingers hold ``held``, recording the external forces applied."""
+
+    def __init__(self, held):
+        self.held, self.forces = set(held), []
+
+    def blocks_gripped(self):
+        return set(self.held)
+
+    def apply_external_force(self, body, force_n):
+        self.forces.append((body, list(force_n)))
+
+
+def test_a_tug_on_a_held_block_ends_when_the_block_leaves_the_fingers():
+    from bt_assembly.faults.physical import Tug
+
+    fingers = _Fingers({"black"})
+    tug = Tug(at_s=0.0)
+    tug.start(fingers, {"push_direction": [0.0, 1.0, 0.0]})
+    assert not tug.finished(fingers)
+    fingers.held.clear()  # released: the pull must not throw the free block
+    assert tug.finished(fingers)
+    held_on = Tug(at_s=0.0, while_held=False)
+    held_on.start(_Fingers({"black"}), {})
+    assert not held_on.finished(_Fingers(()))
+    free = Tug(at_s=0.0, block="red")  # a block not held to begin with: its duration rules
+    free.start(fingers, {})
+    assert not free.finished(fingers)
+
+
+def test_the_injector_stops_a_fault_that_finished_before_its_duration(cell_registry):
+    from bt_assembly.faults.injector import FaultInjector
+    from bt_assembly.tree.loader import load_tree_text
+
+    spec = load_tree_text(guard_tree("  - tug: {at_s: 0.0, duration_s: 5.0}\n"), cell_registry)
+    events = []
+    context = type("Context", (), {"record": lambda self, *a, **k: events.append(a[1])})()
+    injector = FaultInjector(spec.faults, cell_registry, seed=0, context=context)
+    fingers = _Fingers({"black"})
+    fingers.time_s = 0.0
+    injector.update(fingers)
+    fingers.time_s, fingers.held = 0.5, set()
+    injector.update(fingers)
+    assert events == ["fault_start", "fault_end"]
+    assert fingers.forces[-1] == ("black", [0.0, 0.0, 0.0])
+
+
 def test_heavy_mass_scales_and_restores_the_mass(world):
     from bt_assembly.faults.physical import HeavyMass
 

@@ -71,6 +71,11 @@ class Fault:
     def stop(self, world: Any) -> None:
         """Called when the fault ends (not at the end of the run)."""
 
+    def finished(self, world: Any) -> bool:
+        """Whether the active fault has ended of itself before its ``duration_s`` (checked
+        every control period; :meth:`stop` follows)."""
+        return False
+
     def sample(self, t_s: float, value_n: float) -> tuple[float, float] | None:
         """Fault one 20 Hz load-cell sample while active; None: the sample is lost."""
         return t_s, value_n

@@ -99,7 +99,7 @@ class FaultInjector:
                 message = item.fault.start(world, blackboard)
                 self.context.record(item.path, "fault_start", message,
                                     fault=item.path.split(":", 1)[1])
-            if item.state == "active" and item.over(now):
+            if item.state == "active" and (item.over(now) or item.fault.finished(world)):
                 item.state = "done"
                 item.fault.stop(world)
                 self.context.record(item.path, "fault_end", "ended",

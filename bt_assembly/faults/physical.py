@@ -16,7 +16,13 @@ from .base import SCHEDULE_PARAMS, Fault
 class Tug(Fault):
     """A sudden external pull of ``force_n`` on the held block, for ``duration_s`` (default
     0.3 s), along ``direction`` (world frame; default: against the push, blackboard
-    ``push_direction``, else straight down). Nothing happens when no block is held."""
+    ``push_direction``, else straight down). Nothing happens when no block is held.
+
+    With ``while_held`` (the default) the pull on a held block ends early when the block
+    leaves the fingers: it is a disturbance of the grasp (a snag, a hand), not a force on a
+    free block. A 6 N pull that went on for 0.1 s after the recovery's release threw the
+    mated pair 56 cm across the table (fault campaign, tug seed 1014), which no recovery
+    can follow."""
 
     PARAMS = (
         *SCHEDULE_PARAMS[:3],
@@ -28,6 +34,8 @@ class Tug(Fault):
               "the push.", default=None, items="float", blackboard=False),
         Param("block", "str", "The block pulled; null: the one held between the pads.",
               default=None, blackboard=False),
+        Param("while_held", "bool", "End the pull when the block leaves the fingers.",
+              default=True, blackboard=False),
     )
 
     @staticmethod
@@ -42,6 +50,7 @@ class Tug(Fault):
         self._body = self.params["block"] or next(iter(sorted(world.blocks_gripped())), None)
         if self._body is None:
             return "no block held: nothing to tug"
+        self._held = self._body in world.blocks_gripped()
         direction = self.params["direction"]
         if direction is None:
             push = blackboard.get("push_direction")
@@ -51,6 +60,10 @@ class Tug(Fault):
         world.apply_external_force(self._body, self.params["force_n"] * unit)
         shown = ", ".join(f"{v:.2f}" for v in unit)
         return f"tugging {self._body} with {self.params['force_n']:g} N along [{shown}]"
+
+    def finished(self, world) -> bool:
+        return bool(self.params["while_held"]) and getattr(self, "_held", False) \
+            and self._body not in world.blocks_gripped()
 
     def stop(self, world) -> None:
         if self._body is not None:
