@@ -8,11 +8,11 @@ speed in the fingers) can be replayed through it without the simulator: the dete
 the samples, the aggregator decides, and the guard's lost-grasp and force-step checks (a
 reading under ``lost_fraction`` of the first one; a change between two readings beyond
 ``step_fraction`` of it) run first, as in :class:`~bt_assembly.behaviours.slip_guard.
-SlipGuard`. Each push starts with an empty window: a task set holds the push only, so the
-guard's ``history_s`` (samples from before the push filling its first window) is not
-replayed here; campaigns measure it. Slips are found in the true speed as the campaign's
-monitor finds them (:mod:`bt_assembly.campaign`: above 5 mm/s for two samples, merged across
-gaps under 1 s, counted from 5 mm of travel). Per push:
+SlipGuard`. With ``--history-s`` the guard's ``history_s`` is replayed too: the samples of
+the last ``history_s`` before its first judged one (from a set's pre-push samples, format
+``/2``) fill the detector's window without a vote. Slips are found in the true speed as the
+campaign's monitor finds them (:mod:`bt_assembly.campaign`: above 5 mm/s for two samples,
+merged across gaps under 1 s, counted from 5 mm of travel). Per push:
 
 - *caught*: declared during a counted slip or within 1 s after it (or before any slip, within
   1 s of one's onset: early);
@@ -77,16 +77,23 @@ def true_slips(t: np.ndarray, speed: np.ndarray) -> list[list[float]]:
 
 
 def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator,
-                      step_fraction: float = DEFAULTS["step_fraction"]) -> float | None:
-    """When the guard would first declare slip on this push (None: never)."""
-    settle = DEFAULTS["settle_ticks"]
+                      step_fraction: float = DEFAULTS["step_fraction"], start: int = 0,
+                      history_s: float = 0.0) -> float | None:
+    """When a guard started at sample ``start`` (the push's first) would first declare slip
+    (None: never); ``history_s`` as the guard's parameter."""
+    first = start + DEFAULTS["settle_ticks"]
     detector.reset()
     aggregator.reset()
-    reference = float(force[settle]) if len(force) > settle else 0.0
-    for i in range(settle, len(force)):
+    if first >= len(force):
+        return None
+    reference = float(force[first])
+    if history_s:
+        for j in np.flatnonzero((t > t[first] - history_s) & (np.arange(len(t)) < first)):
+            detector.update(float(force[j]))
+    for i in range(first, len(force)):
         if force[i] < DEFAULTS["lost_fraction"] * reference:
             return float(t[i])
-        if step_fraction and i > settle and abs(force[i] - force[i - 1]) > \
+        if step_fraction and i > first and abs(force[i] - force[i - 1]) > \
                 step_fraction * reference:
             return float(t[i])
         p = float(detector.update(float(force[i])))
@@ -98,7 +105,8 @@ def first_declaration(force: np.ndarray, t: np.ndarray, detector, aggregator,
     return None
 
 
-def replay(dataset, detector, make_aggregator, step_fraction: float) -> dict:
+def replay(dataset, detector, make_aggregator, step_fraction: float,
+           history_s: float = 0.0) -> dict:
     """Counts of caught, missed and before-any-slip pushes, and the median latency."""
     counts = {"pushes": 0, "caught_or_no_slip": 0, "missed": 0, "before_any_slip": 0}
     latencies, missed_seeds = [], []
@@ -106,8 +114,11 @@ def replay(dataset, detector, make_aggregator, step_fraction: float) -> dict:
         if not entry["grip"].startswith("gentle"):
             continue
         t, force = dataset.t_20hz_s[k], np.asarray(dataset.force_20hz_n[k], dtype=float)
-        slips = true_slips(t, np.asarray(dataset.rel_speed_20hz_m_s[k], dtype=float))
-        declared = first_declaration(force, t, detector, make_aggregator(), step_fraction)
+        start = dataset.pre_samples[k]
+        slips = true_slips(t[start:], np.asarray(dataset.rel_speed_20hz_m_s[k][start:],
+                                                 dtype=float))
+        declared = first_declaration(force, t, detector, make_aggregator(), step_fraction,
+                                     start, history_s)
         counts["pushes"] += 1
         if slips and (declared is None or declared > slips[0][1] + CATCH_WINDOW_S):
             counts["missed"] += 1
@@ -133,6 +144,8 @@ def main() -> None:
     parser.add_argument("--aggregators", nargs="+", default=["vote", "vote6"],
                         choices=AGGREGATORS)
     parser.add_argument("--no-step", action="store_true", help="no force-step check")
+    parser.add_argument("--history-s", type=float, default=0.0,
+                        help="the guard's history_s (needs a set with pre-push samples)")
     parser.add_argument("--json", default="bench/results/guard_replay.json")
     args = parser.parse_args()
     dataset = load_task_dataset(args.data)
@@ -143,7 +156,9 @@ def main() -> None:
         detector = members[0] if len(members) == 1 else EnsembleDetector(members)
         for name in args.aggregators:
             row = {"weights": weights, "aggregator": name, "step_fraction": step_fraction,
-                   **replay(dataset, detector, AGGREGATORS[name], step_fraction)}
+                   "history_s": args.history_s,
+                   **replay(dataset, detector, AGGREGATORS[name], step_fraction,
+                            args.history_s)}
             rows.append(row)
             print(json.dumps(row))
     result = {"data": args.data, "seed": dataset.seed, "guard": DEFAULTS, "rows": rows}

@@ -586,7 +586,7 @@ def make_parser() -> argparse.ArgumentParser:
     q.add_argument("kind", choices=["rig", "xarm", "task"],
                    help="rig: the paper's 3000-case simulated grid; xarm: the 'experimental' "
                    "set (100 slip instances on the xArm scene); task: the push phase of "
-                   "recorded gentle- and firm-grip task episodes")
+                   "recorded gentle- and firm-grip task episodes, with the 2 s before it")
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--workers", type=non_negative_int, default=0, metavar="K",

@@ -9,6 +9,7 @@ import pytest
 
 from bt_assembly.errors import UsageError
 from bt_assembly.slip.task_data import (
+    PRE_PUSH_S,
     TASK_SLIP_SPEED_M_S,
     generate_task_dataset,
     load_task_dataset,
@@ -31,6 +32,27 @@ def test_the_gentle_push_slips_and_the_firm_one_holds(task_set):
     for t, force in zip(task_set.t_20hz_s, task_set.force_20hz_n, strict=True):
         assert np.allclose(np.diff(t), 0.05, atol=1e-6)  # one sample per tick, no gaps
         assert np.isfinite(force).all() and force.min() > 1.0  # a held grasp throughout
+
+
+def test_each_trace_begins_with_the_settled_grasp_before_the_push(task_set):
+    assert task_set.manifest["pre_s"] == PRE_PUSH_S
+    for entry, pre, force in zip(task_set.manifest["kept"], task_set.pre_samples,
+                                 task_set.force_20hz_n, strict=True):
+        assert entry["pre_samples"] == pre
+        # the grasp settles long before the push: the whole 2 s are there
+        assert pre == round(PRE_PUSH_S / 0.05)
+        assert entry["samples"] == len(force) and len(force) - pre >= 20
+
+
+def test_a_set_of_the_first_format_loads_with_no_samples_before_the_push(task_set, tmp_path):
+    import shutil
+
+    shutil.copy(task_set.directory / "traces.npz", tmp_path / "traces.npz")
+    manifest = dict(task_set.manifest, format="bt-assembly-task-slip/1")
+    manifest["kept"] = [{k: v for k, v in e.items() if k != "pre_samples"}
+                        for e in manifest["kept"]]
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    assert load_task_dataset(tmp_path).pre_samples == [0] * len(task_set)
 
 
 def test_windows_use_the_task_sets_slip_threshold(task_set):

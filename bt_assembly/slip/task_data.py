@@ -10,20 +10,24 @@ a disturbance starts, which the fault campaign's ``tug`` scenario tests), and ke
 every episode that
 reached its push, the 20 Hz load-cell stream from the push's start to its end (exactly the
 samples a ``slip_guard`` beside the push is fed), with the held block's speed in the fingers
-(ground truth) at each sample. It plays the role of the paper's recordings on the real robot
-(its Table II "trained on experimental data"); the report keeps rig-trained and task-trained
-models apart.
+(ground truth) at each sample. Each trace begins with up to ``pre_s`` (2 s) of the stream
+before the push, from after the grasp settled (the samples a guard with ``history_s`` fills
+its first window with), so a detector trained on the set has seen windows that span the
+push's start; ``pre_samples`` says how many samples precede the push. It plays the role of
+the paper's recordings on the real robot (its Table II "trained on experimental data"); the
+report keeps rig-trained and task-trained models apart.
 
 Labels: relative-motion slip when the block moves in the fingers faster than
 :data:`TASK_SLIP_SPEED_M_S` (5 mm/s: a settled grasp creeps at 1-2.5 mm/s in MuJoCo's soft
 contact, a slipping one at 20-40 mm/s), so :func:`~bt_assembly.slip.training.windowed` works
 on it as on the rig set.
 
-Folder layout (format ``bt-assembly-task-slip/1``): ``manifest.json`` (format, seed, episodes,
-trees with their SHA-256, ``tugs`` and ``tug_ranges``, ``fingerprint`` (the traces' SHA-256),
-per-episode ``seed``, ``grip``, ``faults``, ``samples``, ``slip_samples``) and
+Folder layout (format ``bt-assembly-task-slip/2``): ``manifest.json`` (format, seed, episodes,
+trees with their SHA-256, ``tugs`` and ``tug_ranges``, ``pre_s``, ``fingerprint`` (the traces'
+SHA-256), per-episode ``seed``, ``grip``, ``faults``, ``samples``, ``pre_samples``,
+``slip_samples``) and
 ``traces.npz`` (``t_<i>``, ``force_<i>``, ``speed_<i>`` per kept episode ``i``; no object
-arrays).
+arrays). Sets of format ``/1`` (the push only) still load, with ``pre_samples`` 0.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import hashlib
 import json
 import math
 import multiprocessing
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -42,7 +47,11 @@ import numpy as np
 
 from ..errors import UsageError
 
-FORMAT = "bt-assembly-task-slip/1"
+FORMAT = "bt-assembly-task-slip/2"
+#: Earlier formats :func:`load_task_dataset` reads: ``/1`` has no samples before the push.
+READABLE_FORMATS = (FORMAT, "bt-assembly-task-slip/1")
+#: Seconds of the settled grasp's stream kept before the push's start (``pre_s``).
+PRE_PUSH_S = 2.0
 #: Relative speed of the block in the fingers above which a sample is slip, in m/s.
 TASK_SLIP_SPEED_M_S = 0.005
 #: The baselines recorded: grip name -> built-in tree.
@@ -61,10 +70,11 @@ def random_tug(seed: int) -> dict[str, Any]:
     return {"tug": {"when": "push_direction", **params}}
 
 
-def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = ()
-                ) -> dict[str, Any] | None:
+def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = (),
+                pre_s: float = PRE_PUSH_S) -> dict[str, Any] | None:
     """Run one episode of ``tree`` (with ``faults``, :mod:`bt_assembly.faults` entries) and
-    return its push-phase stream, or None if it never pushed (a failed detection or mate)."""
+    return its push-phase stream, preceded by up to ``pre_s`` of the settled grasp's stream
+    (``pre_samples`` of them), or None if it never pushed (a failed detection or mate)."""
     from ..campaign import process_registry
     from ..faults.matrix import faults_from_entries
     from ..resources import resolve_tree
@@ -78,15 +88,17 @@ def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = ()
     runner.start()
     world = runner.context.world
     period = runner.context.clock.period_s
-    times: list[float] = []
-    force: list[float] = []
-    speed: list[float] = []
-    pushing, previous = False, None
+    samples: list[tuple[float, float, float]] = []
+    before: deque[tuple[float, float, float]] = deque(maxlen=max(0, round(pre_s / period)))
+    pre_samples, pushing, previous = 0, False, None
     try:
         for _ in range(4000):
             record = runner.tick()
             for path, status in record["changed"].items():
                 if path.rsplit("/", 1)[-1] == "push":
+                    if status == "RUNNING" and not pushing and not samples:
+                        samples = _settled(before)
+                        pre_samples = len(samples)
                     pushing = status == "RUNNING"
             held = "black" in world.blocks_between_pads()
             here = np.asarray(world.block_in_tcp("black"))
@@ -94,18 +106,34 @@ def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = ()
                 if held and previous is not None else 0.0
             previous = here if held else None
             reading = float(world.load_cell_n())
-            if pushing and math.isfinite(reading):
-                times.append(float(world.time_s))
-                force.append(reading)
-                speed.append(moved)
+            if not math.isfinite(reading):
+                continue
+            sample = (float(world.time_s), reading, moved)
+            if pushing:
+                samples.append(sample)
+            elif held and before.maxlen:
+                before.append(sample)
             if record["status"] in ("SUCCESS", "FAILURE"):
                 break
     finally:
         runner.close()
-    if len(force) < 20:
+    if len(samples) - pre_samples < 20:
         return None
+    times, force, speed = zip(*samples, strict=True)
     return {"t": np.asarray(times), "force": np.asarray(force, dtype=np.float32),
-            "speed": np.asarray(speed, dtype=np.float32)}
+            "speed": np.asarray(speed, dtype=np.float32), "pre_samples": pre_samples}
+
+
+def _settled(before: deque[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    """The samples of ``before`` stamped after the grasp settled (``grasp_settled_at_s`` on
+    the blackboard; none when no grasp has settled)."""
+    import py_trees
+
+    try:
+        settled_at = float(py_trees.blackboard.Blackboard.get("/grasp_settled_at_s"))
+    except (KeyError, TypeError, ValueError):
+        return []
+    return [sample for sample in before if sample[0] > settled_at]
 
 
 def _job(job: tuple[str, str, int, list]) -> tuple[str, int, list, dict[str, Any] | None]:
@@ -149,14 +177,14 @@ def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int 
         arrays.update({f"t_{i}": trace["t"], f"force_{i}": trace["force"],
                        f"speed_{i}": trace["speed"]})
         kept.append({"seed": episode_seed, "grip": grip, "faults": faults,
-                     "samples": len(trace["force"]),
+                     "samples": len(trace["force"]), "pre_samples": trace["pre_samples"],
                      "slip_samples": int((trace["speed"] > TASK_SLIP_SPEED_M_S).sum())})
     np.savez_compressed(out / "traces.npz", **arrays)
     trees = {grip: {"tree": name, "sha256": hashlib.sha256(
         resolve_tree(name).read_bytes()).hexdigest()} for grip, name in TREES.items()}
     fingerprint = hashlib.sha256((out / "traces.npz").read_bytes()).hexdigest()
     manifest = {"format": FORMAT, "seed": seed, "episodes": episodes, "tugs": tugs,
-                "tug_ranges": TUG_RANGES if tugs else None, "trees": trees,
+                "tug_ranges": TUG_RANGES if tugs else None, "pre_s": PRE_PUSH_S, "trees": trees,
                 "fingerprint": fingerprint,
                 "slip_speed_m_s": TASK_SLIP_SPEED_M_S, "kept": kept}
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n",
@@ -184,6 +212,11 @@ class TaskDataset:
     def seed(self) -> int:
         return int(self.manifest["seed"])
 
+    @property
+    def pre_samples(self) -> list[int]:
+        """Per episode, how many samples of its trace precede the push (0 in a ``/1`` set)."""
+        return [int(entry.get("pre_samples", 0)) for entry in self.manifest["kept"]]
+
 
 def load_task_dataset(directory: str | Path) -> TaskDataset:
     """Read a folder written by :func:`generate_task_dataset`.
@@ -197,7 +230,7 @@ def load_task_dataset(directory: str | Path) -> TaskDataset:
         traces = np.load(directory / "traces.npz", allow_pickle=False)
     except (OSError, ValueError) as error:
         raise UsageError(f"{directory}: not a task slip set ({error})") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+    if not isinstance(manifest, dict) or manifest.get("format") not in READABLE_FORMATS:
         raise UsageError(f"{directory}: not a task slip set of format {FORMAT}")
     n = len(manifest["kept"])
     try:
