@@ -8,11 +8,11 @@ speed in the fingers) can be replayed through it without the simulator: the dete
 the samples, the aggregator decides, and the guard's lost-grasp and force-step checks (a
 reading under ``lost_fraction`` of the first one; a change between two readings beyond
 ``step_fraction`` of it) run first, as in :class:`~bt_assembly.behaviours.slip_guard.
-SlipGuard`. With ``--history-s`` the guard's ``history_s`` is replayed too: the samples of
-the last ``history_s`` before its first judged one (from a set's pre-push samples, format
-``/2``) fill the detector's window without a vote. Slips are found in the true speed as the
-campaign's monitor finds them (:mod:`bt_assembly.campaign`: above 5 mm/s for two samples,
-merged across gaps under 1 s, counted from 5 mm of travel). Per push:
+SlipGuard`. ``--history-s`` replays the guard's ``history_s`` (each value given): the
+samples of the last ``history_s`` before its first judged one (from a set's pre-push
+samples, format ``/2``) fill the detector's window without a vote. Slips are found in the
+true speed as the campaign's monitor finds them (:mod:`bt_assembly.campaign`: above 5 mm/s
+for two samples, merged across gaps under 1 s, counted from 5 mm of travel). Per push:
 
 - *caught*: declared during a counted slip or within 1 s after it (or before any slip, within
   1 s of one's onset: early);
@@ -20,8 +20,9 @@ merged across gaps under 1 s, counted from 5 mm of travel). Per push:
 - *before any slip*: declared with no slip in progress or beginning within 1 s (the recovery
   then runs with nothing to recover from: safe, but the grip turns firm).
 
-Run ``python bench/guard_replay.py --data data/task_val`` (the validation set:
-``generate_task_dataset(..., seed=30000, episodes=150, tugs=True, grips=("gentle",))``);
+Run ``python bench/guard_replay.py --data data/task_val`` (the validation set, 200 gentle
+pushes, half of them tugged: ``generate_task_dataset("data/task_val", seed=30000,
+episodes=100, tugs=True, grips=("gentle",))``);
 results go to ``bench/results/guard_replay.json``. ``--weights`` names the detectors to try:
 each is a weights file (``shipped:task``) or several joined by ``+``, an ensemble averaging
 their probabilities (``shipped:task+shipped:task_gradient``, trees/assembly.yaml's guard);
@@ -144,8 +145,9 @@ def main() -> None:
     parser.add_argument("--aggregators", nargs="+", default=["vote", "vote6"],
                         choices=AGGREGATORS)
     parser.add_argument("--no-step", action="store_true", help="no force-step check")
-    parser.add_argument("--history-s", type=float, default=0.0,
-                        help="the guard's history_s (needs a set with pre-push samples)")
+    parser.add_argument("--history-s", type=float, nargs="+", default=[0.0, 1.0],
+                        help="the guard's history_s values to try (a set of format /2 has "
+                        "the pre-push samples they need)")
     parser.add_argument("--json", default="bench/results/guard_replay.json")
     args = parser.parse_args()
     dataset = load_task_dataset(args.data)
@@ -155,12 +157,13 @@ def main() -> None:
         members = [LstmDetector(weights=w) for w in weights.split("+")]
         detector = members[0] if len(members) == 1 else EnsembleDetector(members)
         for name in args.aggregators:
-            row = {"weights": weights, "aggregator": name, "step_fraction": step_fraction,
-                   "history_s": args.history_s,
-                   **replay(dataset, detector, AGGREGATORS[name], step_fraction,
-                            args.history_s)}
-            rows.append(row)
-            print(json.dumps(row))
+            for history_s in args.history_s:
+                row = {"weights": weights, "aggregator": name, "step_fraction": step_fraction,
+                       "history_s": history_s,
+                       **replay(dataset, detector, AGGREGATORS[name], step_fraction,
+                                history_s)}
+                rows.append(row)
+                print(json.dumps(row))
     result = {"data": args.data, "seed": dataset.seed, "guard": DEFAULTS, "rows": rows}
     Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
 

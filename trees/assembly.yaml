@@ -9,13 +9,13 @@
 # grip and finishes the push.
 #
 # The guard is the paper's LSTM (force input) beside the same network on the force gradient,
-# both trained with rel-motion(5) tags on the push phase of recorded task episodes, half of
-# them tugged (bt-assembly slip generate task --tugs); their mean probability is flagged at
-# 0.5 and slip is declared when more than 5 of the last 10 flags are set. Offline, on 298
-# validation pushes (python bench/guard_replay.py), the force LSTM alone with the paper's
-# 7 of 10 misses 2 slips; this guard misses none and declares as early. The rig-trained
-# Model 1 (`weights: shipped`, the plugin's default) does not transfer to the gripper's push
-# (reports/slip/README.md says by how much).
+# both trained with rel-motion(5) tags on the push phase of recorded task episodes (and the
+# 2 s before it), half of them tugged (bt-assembly slip generate task --tugs); their mean
+# probability is flagged at 0.5 and slip is declared when more than 5 of the last 10 flags
+# are set. On seeds 0-99 (bt-assembly eval trees/assembly.yaml --episodes 100) it declared
+# every slip, 98 of 98, and succeeded 100 times (README, the task's campaigns). The
+# rig-trained Model 1 (`weights: shipped`, the plugin's default) does not transfer to the
+# gripper's push (reports/slip/README.md says by how much).
 #
 # Variants (same file with one choice changed): trees/assembly_no_guard.yaml (gentle grip,
 # no guard), trees/assembly_firm.yaml (firm grip throughout), trees/assembly_oracle.yaml (true
@@ -45,7 +45,9 @@ subtrees:
       policy: success_on_one
       children:
         - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}
-        - slip_guard: {}
+        # the guard's first window is filled with the last second of the settled grasp
+        # before the push, so a slip early in the push is judged on a full window
+        - slip_guard: {history_s: 1.0}
 
   recover:
     sequence:

@@ -44,9 +44,10 @@ class SlipGuard(Behaviour):
     the detector the samples of the last ``history_s`` that the load cell gave since the
     grasp settled (``grasp_settled_at_s``, from the world's sample buffer), so a slip in its
     first second is judged on a full window. Those samples are not voted on. It is off by
-    default: with the task-trained LSTMs, which never saw a window spanning the start of the
-    push, ``history_s: 1.0`` raised the false declarations of 100 nominal episodes of
-    ``trees/assembly.yaml`` from 1 to 9 (README, the task's campaigns).
+    default (a detector must have been trained on windows that span the start of a push:
+    the task-trained LSTMs are, on 2 s of the settled grasp before each recorded push);
+    ``trees/assembly.yaml`` sets 1 s, which catches a tug's slip in the push's first second
+    (README, the fault campaign).
 
     Put it beside the push:
 
