@@ -1,0 +1,111 @@
+"""Why the rig-trained detectors do not transfer: what slip looks like in each slip set.
+
+The rig-trained LSTM (Model 1) scores 90.9 / 94.5 % on the rig's held-out conditions but
+flags most of the experimental set's stable holds as slip (specificity 30.5 %). This
+measures, per set (rig, "experimental" xArm, task) and per tag (0: no slip, 1: slip,
+rel-motion(10)), the windows the detectors see: the mean force level, the standard deviation
+of a window centred on its own mean (what the neural detectors' ``window`` scaling keeps),
+its ratio to the mean level, and the std of the window's sample-to-sample gradient.
+
+It then asks whether training-time augmentation closes the gap: the 1-D CNN (the fastest
+neural detector to train) trained on the rig's training split (split by condition) as is,
+with extra white noise (each window's std drawn from U(0, ``noise``) N), with a random gain
+on the centred window (log-uniform in [1, ``gain``]), and with both, each evaluated on the
+rig's held-out conditions and on the experimental set (window level).
+
+Run ``python bench/slip_domain_gap.py`` after ``make slip-data`` (``--no-train`` skips the
+augmentation runs); writes ``bench/results/slip_domain_gap.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bt_assembly.slip.datasets import load_rig_dataset
+from bt_assembly.slip.experimental import load_experimental_dataset
+from bt_assembly.slip.neural import NeuralDetector
+from bt_assembly.slip.task_data import load_task_dataset
+from bt_assembly.slip.training import evaluate, split_by_condition, windowed
+
+#: (name, extra noise std bound in N, gain bound) of each augmentation run.
+AUGMENTATIONS = (("none", 0.0, 1.0), ("noise 0.05 N", 0.05, 1.0), ("gain x4", 0.0, 4.0),
+                 ("gain x4 + noise 0.05 N", 0.05, 4.0))
+
+
+def window_statistics(windows: np.ndarray) -> dict[str, float]:
+    """Mean level, mean centred std (and its ratio to the mean level) and gradient std."""
+    level = float(windows.mean())
+    spread = float((windows - windows.mean(axis=1, keepdims=True)).std(axis=1).mean())
+    return {"windows": len(windows), "level_n": round(level, 3),
+            "centred_std_n": round(spread, 4), "relative_std": round(spread / level, 4),
+            "gradient_std_n": round(float(np.diff(windows, axis=1).std(axis=1).mean()), 4)}
+
+
+def augmented(windows: np.ndarray, noise: float, gain: float, seed: int) -> np.ndarray:
+    """``windows`` with a random gain on their centred part and extra white noise."""
+    rng = np.random.default_rng(seed)
+    out = windows
+    if gain > 1:
+        mean = out.mean(axis=1, keepdims=True)
+        out = mean + (out - mean) * np.exp(rng.uniform(0, np.log(gain), size=(len(out), 1)))
+    if noise > 0:
+        out = out + rng.normal(size=out.shape) * rng.uniform(0, noise, size=(len(out), 1))
+    return out
+
+
+def percent(metrics: dict) -> list[float]:
+    return [round(100 * metrics["sensitivity"], 1), round(100 * metrics["specificity"], 1)]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rig", default="data/rig")
+    parser.add_argument("--experimental", default="data/xarm")
+    parser.add_argument("--task", default="data/task")
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-train", action="store_true", help="statistics only")
+    parser.add_argument("--json", default="bench/results/slip_domain_gap.json")
+    args = parser.parse_args()
+    rig = load_rig_dataset(args.rig)
+    xarm = load_experimental_dataset(args.experimental)
+    sets = {"rig": (rig, np.arange(len(rig))), "experimental": (xarm, np.arange(len(xarm)))}
+    if Path(args.task).is_dir():
+        task = load_task_dataset(args.task)
+        sets["task"] = (task, np.arange(len(task)))
+    statistics = {}
+    for name, (dataset, rows) in sets.items():
+        data = windowed(dataset, rows)
+        statistics[name] = {str(tag): window_statistics(data.windows[data.tags == tag])
+                            for tag in (0, 1)}
+        print(name, json.dumps(statistics[name]))
+    runs = []
+    if not args.no_train:
+        train_rows, test_rows = split_by_condition(rig)
+        train = windowed(rig, train_rows)
+        held_out, experimental = windowed(rig, test_rows), windowed(xarm, np.arange(len(xarm)))
+        for name, noise, gain in AUGMENTATIONS:
+            detector = NeuralDetector("cnn", epochs=args.epochs, seed=args.seed)
+            started = time.perf_counter()
+            detector.fit(augmented(train.windows, noise, gain, args.seed), train.tags)
+            run = {"augmentation": name, "noise_n": noise, "gain": gain,
+                   "train_wall_s": round(time.perf_counter() - started, 1),
+                   "rig_held_out": percent(evaluate(detector, held_out)),
+                   "experimental": percent(evaluate(detector, experimental))}
+            runs.append(run)
+            print(json.dumps(run))
+    result = {"data": {name: {"folder": str(ds.directory), "seed": ds.seed}
+                       for name, (ds, _) in sets.items()},
+              "tagging": "rel_motion_10", "statistics": statistics,
+              "augmentation": {"detector": "cnn", "epochs": args.epochs, "seed": args.seed,
+                               "runs": runs}}
+    Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
