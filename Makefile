@@ -57,17 +57,20 @@ pictures: $(STAMP)
 SLIP_WEIGHTS := bt_assembly/slip/weights
 SLIP_DETECTORS := heuristic svm random_forest rnn cnn lstm
 
+# the task set is made again when the one in data/task is of an older format than /2 (no
+# pre-push samples)
 slip-data: $(STAMP)
 	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
-	test -f data/task/manifest.json || \
+	grep -qs 'bt-assembly-task-slip/2' data/task/manifest.json || \
 	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 100 --tugs
 
 # the shipped weights, Model 1 (force input, rel-motion(10)): NAME.* trained on the rig set's
 # training split (split by condition; the plugins' default); NAME_task.* (what
 # trees/assembly*.yaml choose) on 75 % of the task set's episodes (gentle and firm pushes, half
-# of them tugged) with rel-motion(5) tags, which mark the short slips a tug or a re-sticking
-# grasp makes; each evaluated on what it was not trained on
+# of them tugged, each with the 2 s of settled grasp before it) with rel-motion(5) tags, which
+# mark the short slips a tug or a re-sticking grasp makes; each evaluated on what it was not
+# trained on
 slip-weights: slip-data
 	for d in $(SLIP_DETECTORS); do \
 	  suffix=pt; case $$d in heuristic|svm) suffix=json;; random_forest) suffix=npz;; esac; \

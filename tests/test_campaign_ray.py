@@ -6,6 +6,7 @@ slow (``make test-slow``): a Ray head takes 10-30 s to start."""
 from __future__ import annotations
 
 import os
+import secrets
 import shutil
 import socket
 import subprocess
@@ -36,17 +37,23 @@ def ray_head(tmp_path_factory):
         ray_cli = Path(shutil.which("ray") or "ray")
     port = _free_port()
     temp = tmp_path_factory.mktemp("ray")
+    # Ray >= 2.5x starts local clusters with token authentication: the head and this process
+    # (the campaign's ray.init) share a fresh token
+    patch = pytest.MonkeyPatch()
+    patch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     start = [str(ray_cli), "start", "--head", "--node-ip-address", "127.0.0.1",
              "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
              "--temp-dir", str(temp), "--disable-usage-stats"]
     started = subprocess.run(start, env=env, capture_output=True, text=True, timeout=180)
     if started.returncode != 0:
+        patch.undo()
         pytest.fail(f"ray start failed: {started.stdout}{started.stderr}")
     yield f"127.0.0.1:{port}"
     ray.shutdown()
     subprocess.run([str(ray_cli), "stop", "--force"], env=env, capture_output=True,
                    timeout=120)
+    patch.undo()
 
 
 @pytest.mark.slow

@@ -31,6 +31,8 @@ from bt_assembly.behaviours.motion import (
     _gap,
     heavy_face_point,
     plan_orientation,
+    reachable_in_turn,
+    turn_steps,
 )
 from bt_assembly.behaviours.perception import DetectBlocks
 from bt_assembly.context import RunContext, SimClock
@@ -552,6 +554,38 @@ def test_orient_plans_a_turn_clear_of_the_heavy_object():
                 assert _gap(footprint, HEAVY_KEEP_OUT) > 0.004
     finally:
         world.close()
+
+
+def test_a_turn_is_split_into_moves_of_at_most_the_step_ending_at_the_turn():
+    steps = turn_steps(math.radians(-100), math.radians(15))
+    assert len(steps) == 7
+    assert steps[-1] == pytest.approx(math.radians(-100))
+    assert all(abs(b - a) <= math.radians(15) + 1e-12
+               for a, b in itertools.pairwise([0.0, *steps]))
+    assert turn_steps(math.radians(30), math.radians(15)) == pytest.approx(
+        [math.radians(15), math.radians(30)])
+    assert turn_steps(0.0, math.radians(15)) == [0.0]
+
+
+def test_a_turn_is_reachable_only_when_every_pose_is_from_the_one_before():
+    world = AssemblyWorld(randomize=False)
+    world.reset(1)
+    try:
+        spot = (0.42, 0.0, 0.022)
+        assert reachable_in_turn(world, [(spot, step) for step in
+                                         turn_steps(math.radians(90), math.radians(15))])
+        assert not reachable_in_turn(world, [(spot, 0.0), ((1.5, 0.0, 0.022), 0.0)])
+    finally:
+        world.close()
+
+
+def test_orient_turns_where_the_wrist_can_follow_every_step(task_registry):
+    """Seed 105's best clear turn (20 moves, 285-300 deg) was reachable at both ends but
+    not at its 17th move, once the wrist had wound up: orient now checks each move from the
+    one before and turns elsewhere."""
+    result = run_task(task_registry, "task_firm.yaml", seed=105)
+    assert result["outcome"] == "SUCCESS", result["failures"]
+    assert result["latched"] and result["heavy_m"] >= 0.05
 
 
 def wrap_angle(angle: float) -> float:

@@ -406,8 +406,21 @@ def _held_footprint(face: np.ndarray, outward: np.ndarray, gap_m: float, angle: 
 
 def reachable(world: Any, position_m: Sequence[float], yaw_rad: float) -> bool:
     """Whether the IK finds a top-down pose at ``position_m`` (from the held reference)."""
-    result = world.kinematics.solve_ik(position_m, top_down_rotation(yaw_rad), world.arm.q_ref)
-    return bool(result.converged)
+    return reachable_in_turn(world, [(position_m, yaw_rad)])
+
+
+def reachable_in_turn(world: Any, poses: Sequence[tuple[Sequence[float], float]]) -> bool:
+    """Whether the arm can go through top-down ``(position_m, yaw_rad)`` poses one after the
+    other: each IK is seeded with the previous solution, as the arm will be when it gets
+    there (a long turn winds the wrist up, and a yaw reachable from the held reference may
+    not be from the pose before it)."""
+    q = world.arm.q_ref
+    for position_m, yaw_rad in poses:
+        result = world.kinematics.solve_ik(position_m, top_down_rotation(yaw_rad), q)
+        if not result.converged:
+            return False
+        q = result.q
+    return True
 
 
 # ----------------------------------------------------------------------------- mate
@@ -562,7 +575,9 @@ class Orient(TaskBehaviour):
     ``step_deg`` (the assembly drags on the table). Of the two ways round, the node takes the
     one whose swept footprint keeps clear of the heavy object and of the other blocks on
     ``blocks``; when every turn from where the assembly is would hit the heavy object, it
-    first backs away from it (against ``direction``, up to 0.2 m). With ``line_up`` it then moves
+    first backs away from it (against ``direction``, up to 0.2 m). It turns only where the arm
+    can follow every move of the turn from the one before (a long turn winds the wrist up, so
+    a yaw reachable at the start may not be at the end). With ``line_up`` it then moves
     so that its axis passes through the heavy object's centre and its leading end stops
     ``standoff_m`` before the heavy object's face (the scene's nominal layout). The geometry of
     the assembly comes from ``mate``'s ``assembly`` key (the held block stays put in the
@@ -621,8 +636,9 @@ class Orient(TaskBehaviour):
         lineup = None
         if self.param("line_up"):
             lineup = heavy_face_point(direction) - (self.param("standoff_m") + lead_m) * direction
+        step_rad = math.radians(self.param("step_deg"))
         route = plan_orientation(self.world, position[:2], math.atan2(axis[1], axis[0]),
-                                 direction, lead_m, yaw, height, others, lineup)
+                                 direction, lead_m, yaw, height, others, lineup, step_rad)
         if route is None:
             raise StepFailed("no reachable way to turn the assembly")
         spot, turn, waypoints = route
@@ -630,10 +646,10 @@ class Orient(TaskBehaviour):
         if float(np.linalg.norm(spot - position[:2])) > 1e-4:
             yield Move((spot[0], spot[1], height), yaw, speed_m_s=speed,
                        label="move to a clear spot to turn")
-        steps = max(1, math.ceil(abs(turn) / math.radians(self.param("step_deg")) - 1e-9))
-        for i in range(steps):
-            yield Move((spot[0], spot[1], height), yaw + turn * (i + 1) / steps, speed_m_s=speed,
-                       label=f"turn the assembly ({i + 1}/{steps})")
+        steps = turn_steps(turn, step_rad)
+        for i, step_yaw in enumerate(steps, start=1):
+            yield Move((spot[0], spot[1], height), yaw + step_yaw, speed_m_s=speed,
+                       label=f"turn the assembly ({i}/{len(steps)})")
         for xy in waypoints:
             yield Move((xy[0], xy[1], height), yaw + turn, speed_m_s=self.param("speed_m_s"),
                        label="line up with the heavy object")
@@ -694,6 +710,13 @@ def _line(a: np.ndarray, b: np.ndarray, angle: float, lead_m: float) -> list[tup
             for t in np.linspace(0.0, 1.0, count)]
 
 
+def turn_steps(turn_rad: float, step_rad: float) -> list[float]:
+    """The yaw offsets (rad) after each move of a turn by ``turn_rad`` in moves of at most
+    ``step_rad``; the last one is ``turn_rad``."""
+    steps = max(1, math.ceil(abs(turn_rad) / step_rad - 1e-9))
+    return [turn_rad * (i + 1) / steps for i in range(steps)]
+
+
 #: Where orient may turn the assembly: a grid over the block area (m).
 TURN_SPOTS_X_M = np.arange(0.30, 0.6001, 0.04)
 TURN_SPOTS_Y_M = np.arange(-0.20, 0.1201, 0.04)
@@ -701,7 +724,8 @@ TURN_SPOTS_Y_M = np.arange(-0.20, 0.1201, 0.04)
 
 def plan_orientation(world: Any, here: np.ndarray, axis_rad: float, direction: np.ndarray,
                      lead_m: float, yaw: float, height_m: float,
-                     others: Sequence[tuple[float, ...]], lineup: np.ndarray | None
+                     others: Sequence[tuple[float, ...]], lineup: np.ndarray | None,
+                     step_rad: float = math.radians(15.0)
                      ) -> tuple[np.ndarray, float, list[np.ndarray]] | None:
     """Where to turn the assembly, by how much (rad, signed) and the waypoints to the line-up.
 
@@ -710,7 +734,9 @@ def plan_orientation(world: Any, here: np.ndarray, axis_rad: float, direction: n
     along ``direction`` (or sideways first) so that the leading end never crosses the line-up
     line in front of the heavy object. Every candidate's swept footprint is checked against
     the heavy object and the other blocks; the best is the one that keeps clear of the heavy
-    object, hits the fewest blocks and travels least, and is reachable.
+    object, hits the fewest blocks and travels least, and is reachable: at the spot, after
+    each of the turn's moves of at most ``step_rad`` (the wrist's joint limits can make an
+    intermediate yaw unreachable where both ends are not) and at each waypoint.
     """
     final = math.atan2(direction[1], direction[0])
     short = wrap(final - axis_rad)
@@ -740,8 +766,9 @@ def plan_orientation(world: Any, here: np.ndarray, axis_rad: float, direction: n
                                [w for w in waypoints if float(np.linalg.norm(w - spot)) > 1e-4]))
     candidates.sort(key=lambda c: c[0])
     for _, spot, turn, waypoints in candidates[:20]:
-        poses = [(spot, yaw), (spot, yaw + turn), *((w, yaw + turn) for w in waypoints)]
-        if all(reachable(world, (xy[0], xy[1], height_m), y) for xy, y in poses):
+        poses = [(spot, yaw), *((spot, yaw + step) for step in turn_steps(turn, step_rad)),
+                 *((w, yaw + turn) for w in waypoints)]
+        if reachable_in_turn(world, [((xy[0], xy[1], height_m), y) for xy, y in poses]):
             return spot, turn, waypoints
     return None
 

@@ -1,6 +1,6 @@
 # The fault matrix of the README's fault campaign (bt_assembly.faults.matrix):
 #
-#   bt-assembly eval trees/assembly.yaml --faults trees/faults/matrix.yaml --episodes 20 \
+#   bt-assembly eval trees/assembly.yaml --faults trees/faults/matrix.yaml --episodes 30 \
 #     --seed 1000 --out runs/faults
 #
 # Every scenario runs on the same seeds. Times: the guard becomes active (blackboard
