@@ -37,8 +37,8 @@ def ray_head(tmp_path_factory):
         ray_cli = Path(shutil.which("ray") or "ray")
     port = _free_port()
     temp = tmp_path_factory.mktemp("ray")
-    # Ray >= 2.5x starts local clusters with token authentication: the head and this process
-    # (the campaign's ray.init) share a fresh token
+    # Ray (2.61 here) starts local clusters with token authentication: the head and this
+    # process (the campaign's ray.init) share a fresh token
     patch = pytest.MonkeyPatch()
     patch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
