@@ -74,21 +74,23 @@ def main() -> None:
     args = parser.parse_args()
     rig = load_rig_dataset(args.rig)
     xarm = load_experimental_dataset(args.experimental)
-    sets = {"rig": (rig, np.arange(len(rig))), "experimental": (xarm, np.arange(len(xarm)))}
+    datasets = {"rig": rig, "experimental": xarm}
+    train_rows, test_rows = split_by_condition(rig)
+    train, held_out = windowed(rig, train_rows), windowed(rig, test_rows)
+    experimental = windowed(xarm, np.arange(len(xarm)))
+    windows = {"rig": (np.concatenate([train.windows, held_out.windows]),
+                       np.concatenate([train.tags, held_out.tags])),
+               "experimental": (experimental.windows, experimental.tags)}
     if Path(args.task).is_dir():
-        task = load_task_dataset(args.task)
-        sets["task"] = (task, np.arange(len(task)))
+        datasets["task"] = task = load_task_dataset(args.task)
+        data = windowed(task, np.arange(len(task)))
+        windows["task"] = (data.windows, data.tags)
     statistics = {}
-    for name, (dataset, rows) in sets.items():
-        data = windowed(dataset, rows)
-        statistics[name] = {str(tag): window_statistics(data.windows[data.tags == tag])
-                            for tag in (0, 1)}
+    for name, (x, tags) in windows.items():
+        statistics[name] = {str(tag): window_statistics(x[tags == tag]) for tag in (0, 1)}
         print(name, json.dumps(statistics[name]))
     runs = []
     if not args.no_train:
-        train_rows, test_rows = split_by_condition(rig)
-        train = windowed(rig, train_rows)
-        held_out, experimental = windowed(rig, test_rows), windowed(xarm, np.arange(len(xarm)))
         for name, noise, gain in AUGMENTATIONS:
             detector = NeuralDetector("cnn", epochs=args.epochs, seed=args.seed)
             started = time.perf_counter()
@@ -100,7 +102,7 @@ def main() -> None:
             runs.append(run)
             print(json.dumps(run))
     result = {"data": {name: {"folder": str(ds.directory), "seed": ds.seed}
-                       for name, (ds, _) in sets.items()},
+                       for name, ds in datasets.items()},
               "tagging": "rel_motion_10", "statistics": statistics,
               "augmentation": {"detector": "cnn", "epochs": args.epochs, "seed": args.seed,
                                "runs": runs}}

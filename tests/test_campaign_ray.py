@@ -39,22 +39,19 @@ def ray_head(tmp_path_factory):
     temp = tmp_path_factory.mktemp("ray")
     # Ray (2.61 here) starts local clusters with token authentication: the head and this
     # process (the campaign's ray.init) share a fresh token
-    patch = pytest.MonkeyPatch()
-    patch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
-    start = [str(ray_cli), "start", "--head", "--node-ip-address", "127.0.0.1",
-             "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
-             "--temp-dir", str(temp), "--disable-usage-stats"]
-    started = subprocess.run(start, env=env, capture_output=True, text=True, timeout=180)
-    if started.returncode != 0:
-        patch.undo()
-        pytest.fail(f"ray start failed: {started.stdout}{started.stderr}")
-    yield f"127.0.0.1:{port}"
-    ray.shutdown()
-    subprocess.run([str(ray_cli), "stop", "--force"], env=env, capture_output=True,
-                   timeout=120)
-    patch.undo()
-
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))
+        env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+        start = [str(ray_cli), "start", "--head", "--node-ip-address", "127.0.0.1",
+                 "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
+                 "--temp-dir", str(temp), "--disable-usage-stats"]
+        started = subprocess.run(start, env=env, capture_output=True, text=True, timeout=180)
+        if started.returncode != 0:
+            pytest.fail(f"ray start failed: {started.stdout}{started.stderr}")
+        yield f"127.0.0.1:{port}"
+        ray.shutdown()
+        subprocess.run([str(ray_cli), "stop", "--force"], env=env, capture_output=True,
+                       timeout=120)
 
 @pytest.mark.slow
 def test_ray_and_local_engines_agree_episode_by_episode(ray_head, tmp_path):

@@ -106,13 +106,12 @@ def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = (),
                 if held and previous is not None else 0.0
             previous = here if held else None
             reading = float(world.load_cell_n())
-            if not math.isfinite(reading):
-                continue
-            sample = (float(world.time_s), reading, moved)
-            if pushing:
-                samples.append(sample)
-            elif held and before.maxlen:
-                before.append(sample)
+            if math.isfinite(reading):
+                sample = (float(world.time_s), reading, moved)
+                if pushing:
+                    samples.append(sample)
+                elif held and before.maxlen:
+                    before.append(sample)
             if record["status"] in ("SUCCESS", "FAILURE"):
                 break
     finally:
@@ -129,11 +128,10 @@ def _settled(before: deque[tuple[float, float, float]]) -> list[tuple[float, flo
     the blackboard; none when no grasp has settled)."""
     import py_trees
 
-    try:
-        settled_at = float(py_trees.blackboard.Blackboard.get("/grasp_settled_at_s"))
-    except (KeyError, TypeError, ValueError):
+    settled_at = py_trees.blackboard.Blackboard.storage.get("/grasp_settled_at_s")
+    if settled_at is None:
         return []
-    return [sample for sample in before if sample[0] > settled_at]
+    return [sample for sample in before if sample[0] > float(settled_at)]
 
 
 def _job(job: tuple[str, str, int, list]) -> tuple[str, int, list, dict[str, Any] | None]:
