@@ -60,7 +60,7 @@ SLIP_DETECTORS := heuristic svm random_forest rnn cnn lstm
 # the task set is made again when the one in data/task is of an older format than /2 (no
 # pre-push samples)
 slip-data: $(STAMP)
-	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0
+	$(BIN)/bt-assembly slip generate rig --out data/rig --seed 0 --overwrite
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
 	grep -qs 'bt-assembly-task-slip/2' data/task/manifest.json || \
 	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 100 --tugs

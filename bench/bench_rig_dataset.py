@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--forces", type=int, default=150)
     parser.add_argument("--frictions", type=int, default=20)
-    parser.add_argument("--duration", type=float, default=4.0, help="seconds per case")
+    parser.add_argument("--duration", type=float, default=6.5, help="seconds per case")
     parser.add_argument("--shard-size", type=int, default=100)
     parser.add_argument("--out", type=Path, help="dataset folder (default: a temporary one)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -1,17 +1,18 @@
-"""Why the rig-trained detectors do not transfer: what slip looks like in each slip set.
+"""Why rig-trained detectors may not transfer: what slip looks like in each slip set.
 
-The rig-trained LSTM (Model 1) scores 90.9 / 94.5 % on the rig's held-out conditions but
-flags most of the experimental set's stable holds as slip (specificity 30.5 %). This
-measures, per set (rig, "experimental" xArm, task) and per tag (0: no slip, 1: slip,
-rel-motion(10)), the windows the detectors see: the mean force level, the standard deviation
-of a window centred on its own mean (what the neural detectors' ``window`` scaling keeps),
-its ratio to the mean level, and the std of the window's sample-to-sample gradient.
+A detector trained on the rig must read the "experimental" xArm set's load cell, which is
+noisier (0.025-0.04 N against 0.005-0.02 N) and sits behind another contact. This measures,
+per set (rig, "experimental" xArm, task) and per tag (0: no slip, 1: slip, rel-motion(10)),
+the windows the detectors see: the mean force level, the standard deviation of a window
+centred on its own mean (what the neural detectors' ``window`` scaling keeps), its ratio to
+the mean level, and the std of the window's sample-to-sample gradient.
 
-It then asks whether training-time augmentation closes the gap: the 1-D CNN (the fastest
-neural detector to train) trained on the rig's training split (split by condition) as is,
-with extra white noise (each window's std drawn from U(0, ``noise``) N), with a random gain
-on the centred window (log-uniform in [1, ``gain``]), and with both, each evaluated on the
-rig's held-out conditions and on the experimental set (window level).
+It then measures what training-time augmentation (:class:`~bt_assembly.slip.training.
+Augmentation`) does: a detector (``--detector``, the LSTM by default) trained on the rig's
+training split (split by condition) as is, with extra white noise (each window's std drawn
+from U(0, ``noise``) N), with a random gain on the centred window (log-uniform in
+[1, ``gain``]), and with both (the shipped rig weights' setting, ``RIG_AUGMENTATION``), each
+evaluated on the rig's held-out conditions and on the experimental set (window level).
 
 Run ``python bench/slip_domain_gap.py`` after ``make slip-data`` (``--no-train`` skips the
 augmentation runs); writes ``bench/results/slip_domain_gap.json``.
@@ -30,7 +31,7 @@ from bt_assembly.slip.datasets import load_rig_dataset
 from bt_assembly.slip.experimental import load_experimental_dataset
 from bt_assembly.slip.neural import NeuralDetector
 from bt_assembly.slip.task_data import load_task_dataset
-from bt_assembly.slip.training import evaluate, split_by_condition, windowed
+from bt_assembly.slip.training import Augmentation, evaluate, split_by_condition, windowed
 
 #: (name, extra noise std bound in N, gain bound) of each augmentation run.
 AUGMENTATIONS = (("none", 0.0, 1.0), ("noise 0.05 N", 0.05, 1.0), ("gain x4", 0.0, 4.0),
@@ -46,18 +47,6 @@ def window_statistics(windows: np.ndarray) -> dict[str, float]:
             "gradient_std_n": round(float(np.diff(windows, axis=1).std(axis=1).mean()), 4)}
 
 
-def augmented(windows: np.ndarray, noise: float, gain: float, seed: int) -> np.ndarray:
-    """``windows`` with a random gain on their centred part and extra white noise."""
-    rng = np.random.default_rng(seed)
-    out = windows
-    if gain > 1:
-        mean = out.mean(axis=1, keepdims=True)
-        out = mean + (out - mean) * np.exp(rng.uniform(0, np.log(gain), size=(len(out), 1)))
-    if noise > 0:
-        out = out + rng.normal(size=out.shape) * rng.uniform(0, noise, size=(len(out), 1))
-    return out
-
-
 def percent(metrics: dict) -> list[float]:
     return [round(100 * metrics["sensitivity"], 1), round(100 * metrics["specificity"], 1)]
 
@@ -67,6 +56,7 @@ def main() -> None:
     parser.add_argument("--rig", default="data/rig")
     parser.add_argument("--experimental", default="data/xarm")
     parser.add_argument("--task", default="data/task")
+    parser.add_argument("--detector", default="lstm", choices=["lstm", "rnn", "cnn"])
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-train", action="store_true", help="statistics only")
@@ -92,9 +82,10 @@ def main() -> None:
     runs = []
     if not args.no_train:
         for name, noise, gain in AUGMENTATIONS:
-            detector = NeuralDetector("cnn", epochs=args.epochs, seed=args.seed)
+            detector = NeuralDetector(args.detector, epochs=args.epochs, seed=args.seed)
             started = time.perf_counter()
-            detector.fit(augmented(train.windows, noise, gain, args.seed), train.tags)
+            augmentation = Augmentation(noise_n=noise, gain=gain)
+            detector.fit(augmentation.apply(train.windows, args.seed), train.tags)
             run = {"augmentation": name, "noise_n": noise, "gain": gain,
                    "train_wall_s": round(time.perf_counter() - started, 1),
                    "rig_held_out": percent(evaluate(detector, held_out)),
@@ -104,7 +95,7 @@ def main() -> None:
     result = {"data": {name: {"folder": str(ds.directory), "seed": ds.seed}
                        for name, ds in datasets.items()},
               "tagging": "rel_motion_10", "statistics": statistics,
-              "augmentation": {"detector": "cnn", "epochs": args.epochs, "seed": args.seed,
+              "augmentation": {"detector": args.detector, "epochs": args.epochs, "seed": args.seed,
                                "runs": runs}}
     Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
 

@@ -378,11 +378,11 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
     if args.kind == "rig":
         summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
                                        forces=args.forces, frictions=args.frictions,
-                                       progress=progress)
+                                       overwrite=args.overwrite, progress=progress)
     else:
         summary = generate_experimental_dataset(args.out, args.seed, instances=args.instances,
                                                 workers=args.workers or None,
-                                                progress=progress)
+                                                overwrite=args.overwrite, progress=progress)
     print(f"{args.out}: {summary.generated_cases} cases generated in {summary.wall_s:.1f} s "
           f"({summary.cases_per_s:.1f} cases/s, {summary.workers} workers)")
     return 0
@@ -599,6 +599,8 @@ def make_parser() -> argparse.ArgumentParser:
                    help="task: also record each grip with a random tug during the push")
     q.add_argument("--instances", type=positive_int, default=100,
                    help="xarm: slip instances, a multiple of the 4 grip levels (100)")
+    q.add_argument("--overwrite", action="store_true",
+                   help="rig, xarm: replace a dataset of other parameters found in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_slip_generate)
     q = slip.add_parser("train", help="train a slip detector on a dataset and evaluate it")

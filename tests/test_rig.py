@@ -3,12 +3,21 @@ and how much of the onset signature is physical."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from bt_assembly.sim.friction import StaticKineticFriction, pair_index
 from bt_assembly.sim.load_cell import LoadCellConfig
-from bt_assembly.sim.rig import RigCase, _base_model, rig_scene_path, simulate_rig_case
+from bt_assembly.sim.rig import (
+    MAX_SLIDE_M,
+    RigCase,
+    _base_model,
+    drive_reference_m,
+    rig_scene_path,
+    simulate_rig_case,
+)
 
 CLEAN_CELL = LoadCellConfig(noise_std_n=0.0, resolution_n=0.0)
 
@@ -69,14 +78,14 @@ def test_static_kinetic_switch_sets_breakaway_and_sliding_force():
 
 def test_case_is_deterministic_for_a_seed():
     case = RigCase.randomized(0.8, 0.5, np.random.default_rng(11))
-    a = simulate_rig_case(case, seed=4, duration_s=2.0)
-    b = simulate_rig_case(case, seed=4, duration_s=2.0)
-    c = simulate_rig_case(case, seed=5, duration_s=2.0)
+    a = simulate_rig_case(case, seed=4, duration_s=3.5)
+    b = simulate_rig_case(case, seed=4, duration_s=3.5)
+    c = simulate_rig_case(case, seed=5, duration_s=3.5)
     for name in ("true_normal_250hz_n", "raw_250hz_n", "out_20hz_n", "rel_disp_20hz_m"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     np.testing.assert_array_equal(a.true_normal_250hz_n, c.true_normal_250hz_n)
     assert not np.array_equal(a.raw_250hz_n, c.raw_250hz_n)
-    assert a.slip_onset_s == b.slip_onset_s
+    assert math.isfinite(a.slip_onset_s) and a.slip_onset_s == b.slip_onset_s
 
 
 def test_streams_have_the_load_cell_rates():
@@ -119,3 +128,50 @@ def test_onset_signature_is_mostly_physical():
     print("median |slope change at onset| / N (1/s):",
           {k: round(v, 4) for k, v in medians.items()})
     assert medians["none"] < 0.3 * medians["full"]
+
+
+def test_drive_reference_rises_runs_and_comes_to_rest():
+    v, tau = 0.02, 0.1
+    assert drive_reference_m(-0.5, v, tau) == 0.0 == drive_reference_m(0.0, v, tau, 1.0)
+    # without a stop the reference runs on at v once the rise is over
+    far = drive_reference_m(10.0, v, tau)
+    assert far == pytest.approx(v * (10.0 - tau), rel=1e-9)
+    # with one it comes to rest v_stop * tau past where it was at the stop
+    at_stop = drive_reference_m(1.0, v, tau, 1.0)
+    assert at_stop == pytest.approx(drive_reference_m(1.0, v, tau))
+    v_stop = v * (1 - math.exp(-1.0 / tau))
+    assert drive_reference_m(30.0, v, tau, 1.0) == pytest.approx(at_stop + v_stop * tau)
+    # continuous at the stop, and never moving back
+    assert drive_reference_m(1.0 + 1e-6, v, tau, 1.0) == pytest.approx(at_stop, abs=1e-7)
+    ts = np.linspace(0, 3, 301)
+    assert np.all(np.diff([drive_reference_m(t, v, tau, 1.0) for t in ts]) >= 0)
+
+
+def test_a_stopped_drive_lets_the_pad_stick_again():
+    case = RigCase(2.0, 0.5, slide_speed_m_s=0.02, hold_s=1.0, slide_s=1.0)
+    trace = simulate_rig_case(case, seed=0, duration_s=4.0)
+    onset = trace.slip_onset_s
+    assert 1.0 < onset < 1.5
+    kinds = [kind for _, kind in trace.events]
+    assert kinds[0] == "slip" and kinds[-1] == "stick"
+    assert trace.events[-1][0] > case.hold_s + case.slide_s  # sticks once the drive stops
+    late = trace.t_20hz_s > case.hold_s + case.slide_s + 0.5
+    assert late.sum() >= 20 and not trace.slip_20hz[late].any()
+    # the block travelled about v * slide_s relative to the pad, and then stayed put
+    disp = trace.rel_disp_20hz_m
+    assert abs(disp[late][-1]) == pytest.approx(0.02 * 1.0, rel=0.25)
+    assert np.ptp(disp[late]) < 1e-3
+
+
+def test_randomized_slides_stay_on_the_rail():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        case = RigCase.randomized(1.0, 0.5, rng)
+        assert 1.0 <= case.hold_s <= 2.5 and 0.005 <= case.slide_speed_m_s <= 0.04
+        assert case.slide_s is not None
+        assert case.slide_s * case.slide_speed_m_s <= MAX_SLIDE_M + 1e-12
+    fixed = RigCase.randomized(1.0, 0.5, rng, slide_speed_m_s=0.04)
+    assert fixed.slide_s <= MAX_SLIDE_M / 0.04
+    assert RigCase.randomized(1.0, 0.5, rng, slide_s=None).slide_s is None
+    with pytest.raises(ValueError, match="slide_s"):
+        RigCase(1.0, 0.5, slide_s=0.0)

@@ -31,7 +31,7 @@ from bt_assembly.slip.datasets import (
 )
 
 SEED = 7
-TINY = dict(forces=3, frictions=2, duration_s=2.0, shard_size=2)
+TINY = dict(forces=3, frictions=2, duration_s=3.5, shard_size=2)
 SHARDS = ["shard_00000.npz", "shard_00001.npz", "shard_00002.npz"]
 
 
@@ -150,7 +150,7 @@ def test_shards_hold_no_objects_and_match_the_documented_format(pristine):
                 assert arr.dtype != object
                 spec = ARRAYS[key]
                 assert arr.dtype.kind == "U" if spec.dtype == "str" else arr.dtype == spec.dtype
-                sizes = {"case": 2, "n_20hz": 40, "n_250hz": 500}
+                sizes = {"case": 2, "n_20hz": 70, "n_250hz": 875}
                 assert arr.shape == tuple(sizes[s] for s in spec.shape), key
     assert list((pristine).glob(".*")) == []  # no temporary files left
 
@@ -159,19 +159,19 @@ def test_loaded_dataset_is_consistent_with_the_simulator(pristine):
     ds = load_rig_dataset(pristine)
     assert len(ds) == 6 and ds.seed == SEED
     assert ds.case_id.tolist() == list(range(6))
-    assert ds.force_20hz_n.shape == (6, 40) and ds.raw_250hz_n.shape == (6, 500)
+    assert ds.force_20hz_n.shape == (6, 70) and ds.raw_250hz_n.shape == (6, 875)
     assert ds.raw_250hz_n.dtype == np.float32 and ds.t_20hz_s.dtype == np.float64
-    np.testing.assert_allclose(ds.t_20hz_s[0], np.arange(40) / 20)
-    np.testing.assert_allclose(ds.t_250hz_s, np.arange(500) / 250)
+    np.testing.assert_allclose(ds.t_20hz_s[0], np.arange(70) / 20)
+    np.testing.assert_allclose(ds.t_250hz_s, np.arange(875) / 250)
     # "latest" decimation: output k is raw sample floor(12.5 k), and so is the true force
-    ends = np.floor(np.arange(40) * 12.5 + 1e-9).astype(int)
+    ends = np.floor(np.arange(70) * 12.5 + 1e-9).astype(int)
     np.testing.assert_array_equal(ds.force_20hz_n, ds.raw_250hz_n[:, ends])
     np.testing.assert_array_equal(ds.true_normal_20hz_n, ds.true_normal_250hz_n[:, ends])
-    assert np.all(np.isfinite(ds.onset_s))  # every case slips within 2 s
+    assert np.all(np.isfinite(ds.onset_s))  # every case slips within 3.5 s
     assert np.all(ds.slip_20hz == (ds.rel_speed_20hz_m_s > 1e-3))
     case, noise_seed = ds.rig_case(5)
     assert (case, noise_seed) == randomized_case(SEED, rig_grid(3, 2)[5])
-    trace = simulate_rig_case(case, seed=noise_seed, duration_s=2.0)
+    trace = simulate_rig_case(case, seed=noise_seed, duration_s=TINY["duration_s"])
     np.testing.assert_array_equal(ds.force_20hz_n[5], trace.out_20hz_n.astype(np.float32))
     np.testing.assert_array_equal(ds.rel_disp_20hz_m[5], trace.rel_disp_20hz_m.astype(np.float32))
     assert ds.onset_s[5] == trace.slip_onset_s
@@ -256,8 +256,8 @@ def test_other_parameters_are_refused_naming_the_differences(copy_of):
     with pytest.raises(RigDatasetMismatchError, match="seed 7 != 8") as err:
         generate_rig_dataset(data, SEED + 1, workers=2, **TINY)
     assert str(data / MANIFEST_NAME) in str(err.value)
-    with pytest.raises(RigDatasetMismatchError, match=r"duration_s 2\.0 != 3\.0"):
-        generate_rig_dataset(data, SEED, workers=2, **{**TINY, "duration_s": 3.0})
+    with pytest.raises(RigDatasetMismatchError, match=r"duration_s 3\.5 != 4\.0"):
+        generate_rig_dataset(data, SEED, workers=2, **{**TINY, "duration_s": 4.0})
     with pytest.raises(RigDatasetMismatchError, match="forces 3 != 4"):
         generate_rig_dataset(data, SEED, workers=2, **{**TINY, "forces": 4})
     manifest = json.loads((data / MANIFEST_NAME).read_text())

@@ -13,6 +13,7 @@ from bt_assembly.slip.metrics import (
     false_alarm_count,
     false_alarms_per_minute,
     slip_distance_at_detection_m,
+    stable_mask,
     wilson_interval,
 )
 
@@ -63,6 +64,8 @@ def test_wilson_interval_known_values():
     assert wilson_interval(0, 10) == pytest.approx((0.0, 3.8416 / 13.8416), abs=1e-4)
     assert wilson_interval(10, 10) == pytest.approx((10 / 13.8416, 1.0), abs=1e-4)
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    for n in (1, 3, 7, 1000, 12345):  # the interval holds the proportion, exactly at the ends
+        assert wilson_interval(n, n)[1] == 1.0 and wilson_interval(0, n)[0] == 0.0
     cm = ConfusionMatrix(tp=8, fn=2, tn=5)
     assert cm.interval("sensitivity") == wilson_interval(8, 10)
     with pytest.raises(ValueError):
@@ -84,6 +87,32 @@ def test_false_alarms_per_minute_counts_runs_on_stable_samples():
     assert false_alarms_per_minute(flags, labels) == pytest.approx(4.0)
     flags[0] = True  # a run at the very start counts
     assert false_alarm_count(flags, labels) == 5
+
+
+def test_a_detection_that_outlasts_the_slip_is_not_a_false_alarm():
+    labels = np.zeros(100, dtype=bool)
+    labels[40:60] = True
+    flags = np.zeros(100, dtype=bool)
+    flags[45:70] = True  # raised during the slip, still up after it ended
+    assert false_alarm_count(flags, labels) == 0
+    flags[75:80] = True  # raised again 16 samples after the slip: false, unless still settling
+    assert false_alarm_count(flags, labels) == 1
+    assert false_alarm_count(flags, labels, settle_samples=19) == 0
+    assert false_alarm_count(flags, labels, settle_samples=16) == 0  # slip at 59, 75 - 16
+    assert false_alarm_count(flags, labels, settle_samples=15) == 1
+    # stable time shrinks by the settling samples after the slip
+    assert false_alarms_per_minute(flags, labels, settle_samples=19) == 0.0
+    assert false_alarms_per_minute(flags, labels) == pytest.approx(1 / (80 / 20 / 60))
+
+
+def test_stable_mask_waits_for_the_slip_to_leave_the_window():
+    labels = np.array([0, 1, 0, 0, 0, 1, 0, 0, 0, 0], dtype=bool)
+    assert stable_mask(labels).tolist() == (~labels).tolist()
+    assert stable_mask(labels, 2).tolist() == [True, False, False, False, True,
+                                               False, False, False, True, True]
+    assert stable_mask(np.zeros(3, dtype=bool), 5).all()
+    with pytest.raises(ValueError, match="settle_samples"):
+        stable_mask(labels, -1)
 
 
 def test_false_alarms_without_stable_samples_is_nan():

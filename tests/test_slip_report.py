@@ -19,7 +19,7 @@ TINY_EXP = dict(instances=4, hold_s=0.4, slide_distance_m=0.012, slide_speed_m_s
 def datasets(tmp_path_factory):
     root = tmp_path_factory.mktemp("report-data")
     generate_rig_dataset(root / "rig", seed=0, workers=1, forces=4, frictions=3,
-                         duration_s=2.0)
+                         duration_s=3.5)
     generate_experimental_dataset(root / "exp", seed=0, workers=1, **TINY_EXP)
     return root / "rig", root / "exp"
 
@@ -102,6 +102,20 @@ def test_guard_metrics_beyond_the_paper(built):
         assert 0 <= entry["detected"] <= entry["slipping_instances"]
         for key in CELLS:
             assert set(entry[key]) == {"value", "ci95"}
+        cusum = entry["cusum"]  # the faster aggregator, on the same probabilities
+        assert cusum["aggregator"] == {"kind": "cusum", "drift": 0.5, "threshold": 2.0}
+        assert cusum["stable_minutes"] == entry["stable_minutes"]
+        assert len(cusum["latency_s"]) == entry["slipping_instances"]
+
+
+def test_rig_trained_rows_train_on_augmented_windows(built):
+    out, report, _ = built
+    for table in ("table1", "table2", "table3"):
+        for row in report[table]:
+            augmented = row["trained_on"] == "rig" and row["model"] != "heuristic"
+            assert row["augmentation"] == ({"noise_n": 0.05, "gain": 4.0} if augmented
+                                           else {"noise_n": 0.0, "gain": 1.0}), row["label"]
+    assert "gain log-uniform in [1, 4]" in (out / "report.md").read_text()
 
 
 def test_seeded(datasets, built, tmp_path):

@@ -8,6 +8,9 @@ import pytest
 from bt_assembly.slip.datasets import generate_rig_dataset, load_rig_dataset
 from bt_assembly.slip.heuristic import GradientHeuristic
 from bt_assembly.slip.training import (
+    NO_AUGMENTATION,
+    RIG_AUGMENTATION,
+    Augmentation,
     evaluate,
     split_by_case,
     split_by_condition,
@@ -20,7 +23,7 @@ from conftest import cli
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("rig")
-    generate_rig_dataset(out, seed=0, workers=1, forces=4, frictions=3, duration_s=2.0,
+    generate_rig_dataset(out, seed=0, workers=1, forces=4, frictions=3, duration_s=3.5,
                          shard_size=6)
     return out
 
@@ -59,6 +62,13 @@ def test_cli_generate_and_train(tmp_path):
                  "--frictions", "2", "--workers", "1", "--quiet")
     assert result.returncode == 0, result.stderr
     assert "6 cases generated" in result.stdout
+    other = ("slip", "generate", "rig", "--out", str(data), "--forces", "2", "--frictions", "2",
+             "--workers", "1", "--quiet")
+    result = cli(*other)  # another grid in the same folder: refused, with the way out
+    assert result.returncode != 0 and "--overwrite" in result.stderr
+    assert "Traceback" not in result.stderr
+    result = cli(*other, "--overwrite")
+    assert result.returncode == 0 and "4 cases generated" in result.stdout, result.stderr
     out = tmp_path / "heuristic.json"
     result = cli("slip", "train", "--detector", "heuristic", "--data", str(data), "--split",
                  "case", "--out", str(out))
@@ -70,3 +80,37 @@ def test_cli_generate_and_train(tmp_path):
         assert result.returncode == 0, result.stderr
     result = cli("slip", "train", "--detector", "lstn", "--data", str(data), "--out", str(out))
     assert result.returncode == 2 and "did you mean 'lstm'" in result.stderr
+
+
+def test_augmentation_keeps_the_level_and_is_seeded():
+    rng = np.random.default_rng(0)
+    windows = 2.0 + 0.01 * rng.normal(size=(500, 20))
+    np.testing.assert_array_equal(NO_AUGMENTATION.apply(windows, 0), windows)
+    gained = Augmentation(gain=4.0).apply(windows, 1)
+    np.testing.assert_allclose(gained.mean(axis=1), windows.mean(axis=1))
+    ratio = gained.std(axis=1) / windows.std(axis=1)
+    assert ratio.min() >= 1 - 1e-9 and ratio.max() <= 4 + 1e-9 and ratio.max() > 3
+    noisy = Augmentation(noise_n=0.05).apply(windows, 1)
+    extra = (noisy - windows).std(axis=1)
+    assert extra.max() < 0.07 and extra.mean() == pytest.approx(0.025, rel=0.15)
+    np.testing.assert_array_equal(RIG_AUGMENTATION.apply(windows, 3),
+                                  RIG_AUGMENTATION.apply(windows, 3))
+    assert not np.array_equal(RIG_AUGMENTATION.apply(windows, 3),
+                              RIG_AUGMENTATION.apply(windows, 4))
+    for bad in (dict(noise_n=-0.1), dict(gain=0.5), dict(noise_n=float("nan"))):
+        with pytest.raises(ValueError, match="augmentation"):
+            Augmentation(**bad)
+
+
+def test_rig_training_augments_learned_detectors_only(tiny, tmp_path):
+    from bt_assembly.slip.classical import SvmDetector
+    from bt_assembly.slip.training import train_detector
+
+    svm = train_detector(SvmDetector, "svm", data=tiny, out=tmp_path / "svm.json")
+    assert svm["augmentation"] == RIG_AUGMENTATION.as_dict()
+    plain = train_detector(SvmDetector, "svm", data=tiny, out=tmp_path / "plain.json",
+                           augmentation=NO_AUGMENTATION)
+    assert plain["augmentation"] == {"noise_n": 0.0, "gain": 1.0}
+    heuristic = train_detector(GradientHeuristic, "heuristic", data=tiny,
+                               out=tmp_path / "h.json")
+    assert heuristic["augmentation"] == NO_AUGMENTATION.as_dict()

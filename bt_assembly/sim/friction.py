@@ -196,8 +196,8 @@ class FrictionTexture:
     one spot and the variation is invisible; while it slides it crosses the texture, the
     tangential force follows ``mu_k(x) N`` and, through the lever
     (``N = (tau - d F_t) / L``), so does the normal force: a fluctuation at the speed divided by
-    the wavelength (0.25-4 Hz for 4-20 mm at 5-15 mm/s, inside the 20 Hz stream's band) that
-    exists only during relative motion.
+    the wavelength (0.25-10 Hz for 4-20 mm at the rig's 5-40 mm/s, up to the 20 Hz stream's
+    Nyquist frequency) that exists only during relative motion.
 
     The profile is ``1 + amplitude * p(x)``: ``p`` a sum of :data:`TEXTURE_COMPONENTS` sines
     with wavelengths log-uniform in :data:`TEXTURE_WAVELENGTHS_M` and uniform phases, drawn

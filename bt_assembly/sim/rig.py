@@ -17,7 +17,12 @@ Task Description
       first-order profile (time constant ``drive_tau_s``, so the drive's inertial force stays
       small even at 0.02 N); the pad sticks and shears until the tangential force reaches
       ``mu_s * N``, breaks away, and slides at ``mu_k = mu_kinetic_ratio * mu_s``
-      (:class:`bt_assembly.sim.friction.StaticKineticFriction`).
+      (:class:`bt_assembly.sim.friction.StaticKineticFriction`);
+    - ``t >= hold_s + slide_s`` (when ``slide_s`` is set): the drive stops, its speed decaying
+      with the same time constant; the pad sticks again and the grasp is stable once more,
+      as when a real rig's stage reaches the end of its stroke. Without the stop a record
+      would hold almost no stable grasp (one window's worth before the drive starts), and a
+      detector trained on it would never learn what a still grasp after a slip looks like.
 
 Physical slip signatures in the normal force (see the scene's header): the lever couples
 friction into the normal force, ``N = (tau - d F_t) / L`` (falls while the pad sticks, flat
@@ -28,7 +33,8 @@ artefact (``bench/rig_signature.py`` measures each share).
 
 Randomizations
     :meth:`RigCase.randomized` draws kinetic ratio, drive speed, hold time, pad compliance,
-    contact time constant and load-cell settings (noise, offset, bandwidth) from a generator.
+    contact time constant, load-cell settings (noise, offset, bandwidth), texture, press drift
+    and slide time from a generator.
     The physics is deterministic; ``seed`` only seeds the load cell's noise.
 
 Lower limit of the force range (measured, 10 mm/s slide): while sliding, MuJoCo's soft
@@ -76,6 +82,9 @@ def _base_model(path: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(path)
 
 
+#: Longest block travel :meth:`RigCase.randomized` draws, in m (the slide's range is +-0.06 m).
+MAX_SLIDE_M = 0.05
+
 #: Physical slip mechanisms that :meth:`RigCase.without` can switch off (ablations).
 MECHANISMS = ("lever", "static_kinetic", "texture", "compliance")
 @dataclass(frozen=True)
@@ -88,6 +97,8 @@ class RigCase:
         mu_kinetic_ratio: ``mu_k / mu``, in (0, 1]; 1 switches the static/kinetic drop off.
         slide_speed_m_s: final block speed in m/s.
         hold_s: time the block is held before the drive starts, in s.
+        slide_s: time the drive runs before it stops, in s; None (the default) runs it to the
+            end of the record.
         drive_tau_s: time constant of the block speed's rise, in s.
         lever_offset_m: height of the hinge axis above the contact plane, in m; 0 switches the
             lever's friction-to-normal-force coupling off.
@@ -113,6 +124,7 @@ class RigCase:
     mu_kinetic_ratio: float = 0.85
     slide_speed_m_s: float = 0.01
     hold_s: float = 1.0
+    slide_s: float | None = None
     drive_tau_s: float = 0.1
     lever_offset_m: float = 0.02
     pad_shear_stiffness_n_m: float = 2000.0
@@ -150,6 +162,8 @@ class RigCase:
                              f"{self.texture_amplitude}")
         if self.hold_s < 0 or self.settle_s < 0:
             raise ValueError("hold_s and settle_s must be >= 0")
+        if self.slide_s is not None and not self.slide_s > 0:
+            raise ValueError(f"slide_s must be > 0 or None, got {self.slide_s}")
         if self.slide_speed_m_s <= self.slip_speed_m_s:
             raise ValueError(
                 f"slide_speed_m_s ({self.slide_speed_m_s}) must exceed slip_speed_m_s "
@@ -172,12 +186,19 @@ class RigCase:
                    **overrides: object) -> RigCase:
         """A case with contact, drive and sensor parameters drawn from ``rng``.
 
-        Ranges: ``mu_kinetic_ratio`` U(0.7, 0.95); ``slide_speed_m_s`` U(5, 15) mm/s;
-        ``hold_s`` U(0.8, 1.2); pad stiffnesses log-uniform within x/1.5 of the defaults;
+        Ranges: ``mu_kinetic_ratio`` U(0.7, 0.95); ``slide_speed_m_s`` U(5, 40) mm/s;
+        ``hold_s`` U(1, 2.5); pad stiffnesses log-uniform within x/1.5 of the defaults;
         ``contact_timeconst_s`` U(0.015, 0.03); load cell: ``noise_std_n`` U(0.005, 0.02),
         ``offset_n`` U(-0.05, 0.05), ``bandwidth_hz`` U(25, 60); ``texture_amplitude``
-        U(0.15, 0.35), a ``texture_seed`` and ``press_drift_per_s`` U(-0.03, 0.03) (drawn
-        last, in that order).
+        U(0.15, 0.35), a ``texture_seed``, ``press_drift_per_s`` U(-0.03, 0.03) and
+        ``slide_s`` U(1, 2.5), cut to :data:`MAX_SLIDE_M` / ``slide_speed_m_s`` so the block
+        stays on its slide (drawn last, in that order).
+
+        Why these: the slide speeds cover a gripper dragged by an arm (the xArm scene's slides
+        peak near 25 mm/s); fast sliding over the textured face makes the normal force chatter
+        the way a fingertip's stick-slip does, where 5-15 mm/s left a sliding pad smoother
+        than a held one (``bench/slip_domain_gap.py``). The hold before and the stillness
+        after the slide give the record stable-grasp windows on both sides of a slip.
 
         Args:
             normal_force_n: set press force in N.
@@ -196,8 +217,8 @@ class RigCase:
                               bandwidth_hz=float(rng.uniform(25.0, 60.0)))
         values: dict[str, object] = dict(
             mu_kinetic_ratio=float(rng.uniform(0.7, 0.95)),
-            slide_speed_m_s=float(rng.uniform(0.005, 0.015)),
-            hold_s=float(rng.uniform(0.8, 1.2)),
+            slide_speed_m_s=float(rng.uniform(0.005, 0.04)),
+            hold_s=float(rng.uniform(1.0, 2.5)),
             pad_shear_stiffness_n_m=log_uniform(2000.0),
             pad_normal_stiffness_n_m=log_uniform(5000.0),
             contact_timeconst_s=float(rng.uniform(0.015, 0.03)),
@@ -206,7 +227,11 @@ class RigCase:
         values["texture_amplitude"] = float(rng.uniform(0.15, 0.35))
         values["texture_seed"] = int(rng.integers(2**31))
         values["press_drift_per_s"] = float(rng.uniform(-0.03, 0.03))
+        values["slide_s"] = float(rng.uniform(1.0, 2.5))
         values.update(overrides)
+        if "slide_s" not in overrides:
+            values["slide_s"] = min(float(values["slide_s"]),  # type: ignore[arg-type]
+                                    MAX_SLIDE_M / float(values["slide_speed_m_s"]))  # type: ignore[arg-type]
         return cls(normal_force_n=float(normal_force_n), mu=float(mu), **values)  # type: ignore[arg-type]
 
     def without(self, *mechanisms: str) -> RigCase:
@@ -313,6 +338,23 @@ class _RigSpeed:
         pad_vx = vx - self._radius * wy
         pad_vy = vy + self._radius * wx
         return math.hypot(data.qvel[self._block_dof] - pad_vx, pad_vy)
+
+
+def drive_reference_m(s: float, speed_m_s: float, tau_s: float,
+                      slide_s: float | None = None) -> float:
+    """The block drive's position reference ``s`` seconds after the drive starts, in m.
+
+    The speed rises as ``v (1 - exp(-s / tau))``; after ``slide_s`` (if set) it decays as
+    ``v_stop exp(-(s - slide_s) / tau)``, so the block comes to rest
+    ``v_stop * tau`` past where it was at the stop. Zero before the start (``s <= 0``).
+    """
+    if s <= 0:
+        return 0.0
+    if slide_s is None or s <= slide_s:
+        return speed_m_s * (s - tau_s * (1.0 - math.exp(-s / tau_s)))
+    at_stop = speed_m_s * (slide_s - tau_s * (1.0 - math.exp(-slide_s / tau_s)))
+    speed_at_stop = speed_m_s * (1.0 - math.exp(-slide_s / tau_s))
+    return at_stop + speed_at_stop * tau_s * (1.0 - math.exp(-(s - slide_s) / tau_s))
 
 
 def _configure(model: mujoco.MjModel, case: RigCase) -> None:
@@ -437,8 +479,7 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
             j += 1
         if drift:
             ctrl[press] = press_torque * (1.0 + drift * i * dt)
-        s = i * dt - hold
-        ctrl[drive] = v * (s - tau * (1.0 - math.exp(-s / tau))) if s > 0 else 0.0
+        ctrl[drive] = drive_reference_m(i * dt - hold, v, tau, case.slide_s)
         step(model, data)
         was_sliding = friction.sliding
         update(model, data)

@@ -27,8 +27,8 @@ Folder layout (format ``"bt-assembly-rig/1"``)
       each (the last may hold fewer), with the arrays of :data:`ARRAYS` stacked per case along
       axis 0. No object arrays: every shard loads with ``numpy.load(..., allow_pickle=False)``.
 
-    With the defaults (4 s records) a case has 1000 raw samples at 250 Hz and 80 outputs at
-    20 Hz.
+    With the defaults (6.5 s records) a case has 1625 raw samples at 250 Hz and 130 outputs
+    at 20 Hz.
 
 Resuming
     Shards are written to a temporary name in the same folder and moved into place with
@@ -168,7 +168,8 @@ class RigDatasetMismatchError(RigDatasetError):
         super().__init__(
             path, "holds a rig dataset with other parameters ("
             + "; ".join(self.differences)
-            + "); pass overwrite=True to replace it, or choose another folder")
+            + "); replace it with --overwrite (overwrite=True in Python), or choose "
+            "another folder")
 
 
 class GridCase(NamedTuple):
@@ -517,7 +518,7 @@ def generate_rig_dataset(
     workers: int | None = None,
     forces: int = 150,
     frictions: int = 20,
-    duration_s: float = 4.0,
+    duration_s: float = 6.5,
     shard_size: int = 100,
     progress: ProgressFn | None = None,
     overwrite: bool = False,
@@ -532,8 +533,9 @@ def generate_rig_dataset(
             :func:`os.cpu_count` on an unrestricted machine); 1 simulates in this process.
         forces: normal-force values of the grid (the paper: 150).
         frictions: friction values of the grid (the paper: 20).
-        duration_s: length of each case's record, in s (the rig's default: 4 s, which holds
-            the hold phase, onset and about 2 s of sliding).
+        duration_s: length of each case's record, in s (the rig's default: 6.5 s, which
+            holds the hold phase (1-2.5 s), onset, the slide (up to 2.5 s) and at least 1 s
+            of stillness after it; 130 samples at 20 Hz, as long as an experimental instance).
         shard_size: cases per shard file.
         progress: called as ``progress(completed_cases, total_cases)``, first with the cases
             kept from an earlier run, then after every simulated case; see
@@ -714,8 +716,8 @@ def _read_existing_manifest(directory: Path) -> dict[str, Any] | None:
     try:
         manifest = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise RigDatasetError(path, f"manifest is unreadable ({exc}); delete the folder or "
-                                    "pass overwrite=True") from exc
+        raise RigDatasetError(path, f"manifest is unreadable ({exc}); delete the folder and "
+                                    "generate it again") from exc
     if not isinstance(manifest, dict):
         raise RigDatasetError(path, "manifest is not a JSON object")
     return manifest

@@ -164,7 +164,8 @@ class ExperimentalDatasetMismatchError(RigDatasetMismatchError, ExperimentalData
         RigDatasetError.__init__(
             self, path, "holds an experimental dataset with other parameters ("
             + "; ".join(self.differences)
-            + "); pass overwrite=True to replace it, or choose another folder")
+            + "); replace it with --overwrite (overwrite=True in Python), or choose "
+            "another folder")
 
 
 @dataclass(frozen=True)

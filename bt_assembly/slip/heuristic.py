@@ -38,6 +38,9 @@ class GradientHeuristic(WindowDetector):
     """
 
     FORMAT = "bt-assembly-slip-heuristic/1"
+    #: The paper's rule reads its threshold off the training data's own no-slip gradients;
+    #: added noise would only raise it.
+    AUGMENTED_TRAINING = False
     PARAMS = (
         Param("weights", "str", "Weights file (JSON) to load; 'shipped' (default): the "
               "project's calibration on the rig set; null: uncalibrated.", default="shipped",

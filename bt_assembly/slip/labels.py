@@ -15,7 +15,7 @@ Choices (and why):
 - **Relative-motion threshold** ``1e-3`` m/s (:data:`REL_SPEED_THRESHOLD_M_S`). MuJoCo's soft
   friction creeps while it should stick (about 0.1-0.4 mm/s on the rig at ``impratio`` 10), so
   ``speed > 0`` would label every held sample as slip. 1 mm/s sits 2.5x above the fastest creep
-  measured and 5-15x below the rig's slide speeds (5-15 mm/s), and it is the threshold of the
+  measured and 5-40x below the rig's slide speeds (5-40 mm/s), and it is the threshold of the
   rig's friction switch (``RigCase.slip_speed_m_s``), so these labels equal
   ``RigTrace.slip_20hz`` for a rig trace with the default case.
 - **Incipient window** ``0.25`` s after each onset (:data:`INCIPIENT_WINDOW_S`): 5 samples at
@@ -26,7 +26,7 @@ Choices (and why):
   the drop from ``mu_s`` to ``mu_k`` a few samples long. A window under 0.1 s (2 samples)
   would make the paper's "Incipient (2)" tag (at least 2 flags in a window of 20) unreachable;
   with 5 samples, 22 consecutive windows per onset are tagged. It is short against a rig slide
-  (about 3 s), so incipient and relative-motion labels stay distinct.
+  (1-2.5 s), so incipient and relative-motion labels stay distinct.
 """
 
 from __future__ import annotations

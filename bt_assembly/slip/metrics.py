@@ -4,7 +4,8 @@
   with sensitivity ``tp / (tp + fn)`` and specificity ``tn / (tn + fp)`` as the paper defines
   them (section III-E), accuracy and precision, and Wilson score intervals for each.
 - :func:`false_alarms_per_minute`: alarms raised while the grasp is stable, per minute of
-  stable grasp.
+  stable grasp (:func:`stable_mask`: optionally not until a slip has left the detector's
+  window).
 - :func:`detection_latency_s` and :func:`slip_distance_at_detection_m`: how late and how far
   into a slip the first alarm comes.
 
@@ -64,7 +65,10 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     denominator = 1.0 + z2 / n
     center = (p + z2 / (2 * n)) / denominator
     half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n)) / denominator
-    return (max(0.0, center - half), min(1.0, center + half))
+    # at 0 or n successes one end is the proportion itself, up to rounding: pin it there
+    low = 0.0 if successes == 0 else max(0.0, center - half)
+    high = 1.0 if successes == n else min(1.0, center + half)
+    return (low, high)
 
 
 @dataclass(frozen=True)
@@ -187,16 +191,47 @@ class ConfusionMatrix:
                 "accuracy": self.accuracy, "precision": self.precision}
 
 
-def false_alarm_count(flags: np.ndarray | Sequence[bool],
-                      labels: np.ndarray | Sequence[bool]) -> int:
-    """Number of false alarms: maximal runs of consecutive samples flagged while not slipping.
+def stable_mask(labels: np.ndarray | Sequence[bool], settle_samples: int = 0) -> np.ndarray:
+    """The samples of a stable grasp: no slip at the sample nor in the ``settle_samples`` before.
 
-    A flag that stays up for several stable samples is one alarm (a guard reacts once); a run
-    interrupted by a slip sample counts as two.
+    A windowed detector still sees a slip for ``window - 1`` samples after it ends; with
+    ``settle_samples = window - 1`` a sample is stable only when the detector's whole window
+    is.
+
+    Args:
+        labels: true slip per sample, shape (n,).
+        settle_samples: samples after each slip sample that are not yet stable (>= 0).
+
+    Returns:
+        Boolean array of shape (n,).
+
+    Raises:
+        ValueError: ``labels`` is not 1-D or ``settle_samples`` is negative.
+    """
+    slip = _as_bool_1d("labels", labels)
+    if settle_samples < 0:
+        raise ValueError(f"settle_samples must be >= 0, got {settle_samples}")
+    if settle_samples == 0 or not slip.any():
+        return ~slip
+    # slip somewhere in [i - settle_samples, i]: a running count over the trailing window
+    counts = np.cumsum(np.concatenate(([0], slip.astype(np.int64))))
+    lower = np.maximum(np.arange(slip.size) - settle_samples, 0)
+    return counts[np.arange(1, slip.size + 1)] - counts[lower] == 0
+
+
+def false_alarm_count(flags: np.ndarray | Sequence[bool],
+                      labels: np.ndarray | Sequence[bool], settle_samples: int = 0) -> int:
+    """Number of false alarms: alarms raised while the grasp is stable.
+
+    An alarm is raised where the flag goes up (or is up at the first sample); a flag that
+    stays up is one alarm (a guard reacts once). It is false when the grasp is stable there
+    (:func:`stable_mask`): an alarm raised during a slip is a detection, and one that stays
+    up after the slip ends is that detection still, not a new alarm.
 
     Args:
         flags: alarm flags per sample (an aggregator's output), shape (n,).
         labels: true slip per sample, shape (n,); False = stable grasp.
+        settle_samples: see :func:`stable_mask` (0: every no-slip sample is stable).
 
     Returns:
         The count.
@@ -208,20 +243,21 @@ def false_alarm_count(flags: np.ndarray | Sequence[bool],
     slip = _as_bool_1d("labels", labels)
     if flag.shape != slip.shape:
         raise ValueError(f"flags and labels differ in length: {flag.shape[0]} vs {slip.shape[0]}")
-    false = flag & ~slip
-    return int(np.count_nonzero(false[1:] & ~false[:-1]) + (false[:1].sum() if false.size else 0))
+    raised = flag & ~np.concatenate(([False], flag[:-1]))
+    return int(np.count_nonzero(raised & stable_mask(slip, settle_samples)))
 
 
 def false_alarms_per_minute(flags: np.ndarray | Sequence[bool],
                             labels: np.ndarray | Sequence[bool],
-                            sample_rate_hz: float = 20.0) -> float:
+                            sample_rate_hz: float = 20.0, settle_samples: int = 0) -> float:
     """False alarms (see :func:`false_alarm_count`) per minute of stable grasp.
 
     Args:
         flags: alarm flags per sample, shape (n,).
-        labels: true slip per sample, shape (n,); the stable-grasp time is the number of
-            samples with ``labels == False`` divided by ``sample_rate_hz``.
+        labels: true slip per sample, shape (n,).
         sample_rate_hz: rate of the samples, in Hz.
+        settle_samples: see :func:`stable_mask`; the stable-grasp time is the number of
+            stable samples divided by ``sample_rate_hz``.
 
     Returns:
         Alarms per minute; NaN when there is no stable sample.
@@ -231,8 +267,8 @@ def false_alarms_per_minute(flags: np.ndarray | Sequence[bool],
     """
     if not sample_rate_hz > 0:
         raise ValueError(f"sample_rate_hz must be > 0, got {sample_rate_hz}")
-    count = false_alarm_count(flags, labels)
-    stable = int(np.count_nonzero(~_as_bool_1d("labels", labels)))
+    count = false_alarm_count(flags, labels, settle_samples)
+    stable = int(np.count_nonzero(stable_mask(labels, settle_samples)))
     if stable == 0:
         return math.nan
     return count / (stable / sample_rate_hz / 60.0)

@@ -32,14 +32,22 @@ Method
       and 12 as "Force Gradient"; by the table's pattern (4 inputs x 3 taggings, rows 7-9
       already being "Force Gradient") they are "Normalized Force Gradient", and are trained
       as such (``normalized_gradient``); :data:`PAPER` keeps the printed label.
+    - Rig-trained learned detectors (Tables II and III) train on windows augmented with
+      :data:`~bt_assembly.slip.training.RIG_AUGMENTATION` (random gain and extra sensor
+      noise, :class:`~bt_assembly.slip.training.Augmentation`), as ``slip train`` does; the
+      heuristic and the experimental-trained rows train on their windows as they are.
     - Beyond the paper, per Table II detector trained on rig data, on each experimental
       instance: the detector's per-tick probabilities (NaN for the first 19 ticks) through the
-      paper's vote aggregator (7 of the last 10 flags,
+      paper's vote aggregator (7 of the last 10 flags) and through the CUSUM (:data:`CUSUM`,
       :func:`~bt_assembly.slip.aggregators.aggregate`), then
       :func:`~bt_assembly.slip.metrics.false_alarm_count` /
       :func:`~bt_assembly.slip.metrics.false_alarms_per_minute` against the relative-motion
       labels, and :func:`~bt_assembly.slip.metrics.detection_latency_s` from the instance's
-      slip onset; the pooled rate is all false alarms over all stable-grasp minutes.
+      slip onset; the pooled rate is all false alarms over all stable-grasp minutes. A false
+      alarm is an alarm *raised* on a stable grasp, and the grasp is stable once the slip has
+      left the detector's 20-sample window (``settle_samples = 19``,
+      :func:`~bt_assembly.slip.metrics.stable_mask`): an alarm raised during a slip that
+      stays up after it ends is the detection, not a false alarm.
     - Intervals: 95 % Wilson score intervals of window-level counts
       (:func:`~bt_assembly.slip.training.evaluate`); overlapping windows are not independent,
       so they are optimistic.
@@ -67,7 +75,8 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         number), ``label`` (the paper's row label), ``trained_on`` (``"rig"`` or
         ``"experimental"``), ``input`` (feature kind), ``tagging``, ``split``, ``cells``,
         ``confusion`` (``{"rig": counts, "experimental": counts}``), ``train_windows``,
-        ``train_s``, and ``error`` (null, or why the row could not be computed). ``cells``
+        ``train_s``, ``augmentation`` (``{"noise_n": N, "gain": g}``; 0 and 1: none), and
+        ``error`` (null, or why the row could not be computed). ``cells``
         maps ``rig_sensitivity``, ``rig_specificity``, ``exp_sensitivity`` and
         ``exp_specificity`` to ``{"ours": %, "paper": % or null, "ci95": [low %, high %],
         "windows": n}``.
@@ -79,7 +88,8 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         ``stable_minutes``, ``false_alarms_per_min`` (pooled), ``false_alarms_per_min_median``
         (over instances), ``instances_with_false_alarm``, ``slipping_instances``,
         ``detected`` (instances flagged at or after the onset), ``median_latency_s`` (over
-        detected instances), ``latency_s`` (per instance, null: missed), and
+        detected instances), ``latency_s`` (per instance, null: missed), ``cusum`` (the same
+        keys from ``aggregator`` to ``latency_s``, after :data:`CUSUM`), and
         ``exp_sensitivity`` / ``exp_specificity`` / ``rig_sensitivity`` /
         ``rig_specificity`` as ``{"value": %, "ci95": [low %, high %]}`` (window level,
         before the aggregator).
@@ -107,9 +117,22 @@ from .classical import RandomForestDetector, SvmDetector
 from .datasets import load_rig_dataset
 from .experimental import load_experimental_dataset
 from .heuristic import GradientHeuristic
-from .metrics import detection_latency_s, false_alarm_count, false_alarms_per_minute
+from .metrics import (
+    detection_latency_s,
+    false_alarm_count,
+    false_alarms_per_minute,
+    stable_mask,
+)
 from .neural import NeuralDetector
-from .training import Windowed, evaluate, split_by_case, split_by_condition, windowed
+from .training import (
+    NO_AUGMENTATION,
+    RIG_AUGMENTATION,
+    Windowed,
+    evaluate,
+    split_by_case,
+    split_by_condition,
+    windowed,
+)
 
 FORMAT = "bt-assembly-slip-report/1"
 #: Training windows per model with ``quick=True``.
@@ -118,6 +141,9 @@ QUICK_TRAIN_WINDOWS = 2000
 QUICK_EVAL_WINDOWS = 4000
 #: The paper's aggregator (section IV): slip when 7 of the last 10 flags are set.
 VOTE = {"kind": "vote", "window": 10, "threshold": 7}
+#: The faster aggregator of the guard metrics: the CUSUM with its defaults (a step to p = 1
+#: is declared on the 4th tick, the vote's on the 7th).
+CUSUM = {"kind": "cusum", "drift": 0.5, "threshold": 2.0}
 #: Held-out bands of :func:`split_by_condition` (its defaults).
 MU_BAND = (0.45, 0.6)
 FORCE_BAND_N = (1.5, 2.5)
@@ -297,11 +323,16 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
                            "train_windows": len(train.tags), "train_s": None,
                            "error": None, "confusion": {"rig": None, "experimental": None},
                            "cells": {}}
+    augmentation = RIG_AUGMENTATION if trained_on == "rig" and model != "heuristic" \
+        else NO_AUGMENTATION
+    row["augmentation"] = augmentation.as_dict()
+    windows = augmentation.apply(train.windows, ctx.seed) if augmentation.active \
+        else train.windows
     detector = None
     started = time.perf_counter()
     try:
         detector = _make(model, feature, epochs, ctx.seed)
-        detector.fit(train.windows, train.tags)
+        detector.fit(windows, train.tags)
     except (ValueError, RuntimeError) as error:
         row["error"] = f"training failed: {error}"
         detector = None
@@ -327,52 +358,62 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
     return row, detector
 
 
-def _guard_metrics(ctx: _Context, model: str, detector: Any, row: dict[str, Any]
-                   ) -> dict[str, Any]:
-    """False alarms per minute and detection latency after the vote, per experimental trace."""
-    entry: dict[str, Any] = {"model": model, "aggregator": dict(VOTE), "false_alarms": None,
-                             "stable_minutes": None, "false_alarms_per_min": None,
-                             "false_alarms_per_min_median": None,
-                             "instances_with_false_alarm": None, "slipping_instances": None,
-                             "detected": None, "median_latency_s": None, "latency_s": [],
-                             "error": row["error"]}
-    for cell in CELLS:
-        entry[cell] = {"value": row["cells"][cell]["ours"], "ci95": row["cells"][cell]["ci95"]}
-    if detector is None:
-        return entry
-    data = ctx.windows("exp_all", "rel_motion_10")
-    probabilities = detector.predict_proba(data.windows)
-    window = detector.window_size
+def _after_aggregator(ctx: _Context, probabilities: np.ndarray, case_index: np.ndarray,
+                      window: int, flag_threshold: float, aggregator: dict[str, Any]
+                      ) -> dict[str, Any]:
+    """False alarms and latencies of one detector's experimental probabilities after one
+    aggregator (``{"kind": ..., **params}``), per instance and pooled."""
+    params = {k: v for k, v in aggregator.items() if k != "kind"}
     alarms, stable_samples, rates, latencies = 0, 0, [], []
     with_alarm = slipping = 0
     for row_index in ctx.exp_all:
-        p = probabilities[data.case_index == row_index]
+        p = probabilities[case_index == row_index]
         ticks = np.concatenate((np.full(window - 1, np.nan), p))
-        flags = aggregate(VOTE["kind"], ticks, flag_threshold=detector.threshold,
-                          window=VOTE["window"], threshold=VOTE["threshold"])
+        flags = aggregate(aggregator["kind"], ticks, flag_threshold=flag_threshold, **params)
         labels = np.asarray(ctx.exp.slip_20hz[row_index], dtype=bool)
         t = np.asarray(ctx.exp.t_20hz_s[row_index], dtype=float)
         onset = float(ctx.exp.onset_s[row_index])
-        count = false_alarm_count(flags, labels)
+        count = false_alarm_count(flags, labels, window - 1)
         alarms += count
         with_alarm += int(count > 0)
-        stable_samples += int(np.count_nonzero(~labels))
-        rates.append(false_alarms_per_minute(flags, labels))
+        stable_samples += int(np.count_nonzero(stable_mask(labels, window - 1)))
+        rates.append(false_alarms_per_minute(flags, labels, settle_samples=window - 1))
         if math.isfinite(onset):
             slipping += 1
             latencies.append(detection_latency_s(flags, onset, t))
     minutes = stable_samples / 20.0 / 60.0
     detected = [v for v in latencies if math.isfinite(v)]
     finite_rates = [v for v in rates if math.isfinite(v)]
-    entry.update({
-        "false_alarms": alarms, "stable_minutes": minutes,
+    return {
+        "aggregator": dict(aggregator), "false_alarms": alarms, "stable_minutes": minutes,
         "false_alarms_per_min": alarms / minutes if minutes > 0 else None,
         "false_alarms_per_min_median": float(np.median(finite_rates)) if finite_rates else None,
         "instances_with_false_alarm": with_alarm, "slipping_instances": slipping,
         "detected": len(detected),
         "median_latency_s": float(np.median(detected)) if detected else None,
         "latency_s": latencies,
-    })
+    }
+
+
+def _guard_metrics(ctx: _Context, model: str, detector: Any, row: dict[str, Any]
+                   ) -> dict[str, Any]:
+    """False alarms per minute and detection latency after the vote (and the CUSUM), per
+    experimental trace."""
+    entry: dict[str, Any] = {"model": model, "aggregator": dict(VOTE), "false_alarms": None,
+                             "stable_minutes": None, "false_alarms_per_min": None,
+                             "false_alarms_per_min_median": None,
+                             "instances_with_false_alarm": None, "slipping_instances": None,
+                             "detected": None, "median_latency_s": None, "latency_s": [],
+                             "cusum": None, "error": row["error"]}
+    for cell in CELLS:
+        entry[cell] = {"value": row["cells"][cell]["ours"], "ci95": row["cells"][cell]["ci95"]}
+    if detector is None:
+        return entry
+    data = ctx.windows("exp_all", "rel_motion_10")
+    probabilities = detector.predict_proba(data.windows)
+    args = (probabilities, data.case_index, detector.window_size, detector.threshold)
+    entry.update(_after_aggregator(ctx, *args, VOTE))
+    entry["cusum"] = _after_aggregator(ctx, *args, CUSUM)
     return entry
 
 
@@ -496,22 +537,30 @@ def _markdown(report: dict[str, Any]) -> str:
 
     lines += ["", "## Beyond the paper: guard metrics of the rig-trained Table II detectors", "",
               "On every experimental instance, after the paper's vote aggregator (slip when 7 "
-              "of the last 10 flags are set). Sensitivity and specificity are window level, "
+              "of the last 10 flags are set) and after the CUSUM (drift 0.5, threshold 2). "
+              "A false alarm is an alarm raised on a stable grasp: no slip in the detector's "
+              "20-sample window (an alarm raised during a slip that stays up after it is the "
+              "detection). Latency: from the slip onset to the first alarm at or after it. "
+              "Sensitivity and specificity are window level, "
               "before the aggregator, with 95 % Wilson intervals (optimistic: overlapping "
               "windows are not independent).", "",
               "| Model | False alarms / min stable | Instances with a false alarm | "
-              "Detected / slipping | Median latency (s) | Sensitivity exp (95 % CI) | "
-              "Specificity exp (95 % CI) |", "|---|---|---|---|---|---|---|"]
+              "Detected / slipping | Median latency (s) | CUSUM: false alarms / min | "
+              "CUSUM: median latency (s) | Sensitivity exp (95 % CI) | "
+              "Specificity exp (95 % CI) |", "|---|---|---|---|---|---|---|---|---|"]
     labels = dict(TABLE2_MODELS)
     for entry in report["beyond"]:
         def ci(key: str, e: dict[str, Any] = entry) -> str:
             value, (low, high) = e[key]["value"], e[key]["ci95"]
             return f"{_fmt(value)} ({_fmt(low)}-{_fmt(high)})"
+        cusum = entry.get("cusum") or {}
         lines.append(
             f"| {labels[entry['model']]} | {_fmt(entry['false_alarms_per_min'], 2)} | "
             f"{entry['instances_with_false_alarm']} / {exp['instances']} | "
             f"{entry['detected']} / {entry['slipping_instances']} | "
-            f"{_fmt(entry['median_latency_s'], 2)} | {ci('exp_sensitivity')} | "
+            f"{_fmt(entry['median_latency_s'], 2)} | "
+            f"{_fmt(cusum.get('false_alarms_per_min'), 2)} | "
+            f"{_fmt(cusum.get('median_latency_s'), 2)} | {ci('exp_sensitivity')} | "
             f"{ci('exp_specificity')} |")
 
     errors = [f"- {table} {r['label']} ({r['trained_on']}): {r['error']}"
@@ -538,12 +587,27 @@ def _markdown(report: dict[str, Any]) -> str:
               "heuristic (3 x the largest no-slip gradient of the rig training windows), "
               "tagging rel-motion(10). Table II: input force, tagging rel-motion(10); the "
               "rig-trained LSTM is Table III's Model 1.",
+              _augmentation_line(report),
               f"- Seed {settings['seed']}, {settings['epochs']} epoch(s) for the neural "
               f"networks{'; quick mode: subsampled windows' if settings['quick'] else ''}. "
               f"Runtime {report['runtime_s']:.0f} s.",
               f"- Figure: `{report['figure']['file']}`" if report.get("figure") else
               "- Figure: not drawn yet."]
     return "\n".join(lines) + "\n"
+
+
+def _augmentation_line(report: dict[str, Any]) -> str:
+    """The Method line on the rig-trained rows' training-time augmentation."""
+    used = {(a["noise_n"], a["gain"]) for table in ("table2", "table3")
+            for r in report[table] if r["trained_on"] == "rig"
+            and (a := r.get("augmentation")) and (a["noise_n"] > 0 or a["gain"] > 1)}
+    if not used:
+        return "- No training-time augmentation."
+    text = ", ".join(f"gain log-uniform in [1, {gain:g}] on the window's variation and white "
+                     f"noise of std U(0, {noise:g}) N" for noise, gain in sorted(used))
+    return (f"- Rig-trained learned detectors (not the heuristic) train on augmented "
+            f"windows: {text} (`Augmentation` in bt_assembly/slip/training.py). "
+            "Experimental-trained rows train on their windows as they are.")
 
 
 def _write(out_dir: Path, report: dict[str, Any]) -> None:

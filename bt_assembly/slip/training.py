@@ -7,6 +7,9 @@
   (held-out friction and force bands: the test cases' conditions were never seen in
   training, because overlapping windows of one case would leak across a random window split).
 - :func:`evaluate` reports sensitivity and specificity with Wilson 95 % intervals.
+- :class:`Augmentation`: the sensor augmentation rig-trained detectors are trained with
+  (:data:`RIG_AUGMENTATION`), so that a noisier or differently scaled load cell is not
+  mistaken for slip.
 """
 
 from __future__ import annotations
@@ -43,6 +46,67 @@ class Windowed:
     windows: np.ndarray
     tags: np.ndarray
     case_index: np.ndarray
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """Training-time sensor augmentation of force windows: a random gain and extra noise.
+
+    Each window's variation about its own mean is scaled by a gain drawn log-uniformly in
+    ``[1, gain]``, then white noise is added whose std is drawn per window uniformly in
+    ``[0, noise_n]`` N. The window's mean (the grip force) is kept.
+
+    Why: the rig's load cell is one sensor with one noise floor (0.005-0.02 N) and one path
+    from friction to the normal force (the rig's lever). Trained on it as is, a detector
+    learns "more fluctuation than the rig's noise = slip" and flags a stable grasp read by a
+    noisier cell: the experimental set's 0.025-0.04 N cell (``bench/slip_domain_gap.py``
+    measured the gap). With the augmentation, noise and the size of the fluctuation alone
+    are no longer evidence; what is left is the shape of a slip. It costs sensitivity at
+    the rig's smallest forces, where a slip moves the force by less than the added noise.
+
+    Attributes:
+        noise_n: bound of the extra noise's std, in N (0: none).
+        gain: bound of the gain on the window's variation (1: none).
+    """
+
+    noise_n: float = 0.0
+    gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.noise_n) and self.noise_n >= 0):
+            raise ValueError(f"augmentation noise_n must be >= 0, got {self.noise_n}")
+        if not (np.isfinite(self.gain) and self.gain >= 1):
+            raise ValueError(f"augmentation gain must be >= 1, got {self.gain}")
+
+    @property
+    def active(self) -> bool:
+        """Whether this changes any window."""
+        return self.noise_n > 0 or self.gain > 1
+
+    def apply(self, windows: np.ndarray, seed: int) -> np.ndarray:
+        """Augmented copies of ``windows`` (shape (n, w)), drawn from ``seed``."""
+        rng = np.random.default_rng(seed)
+        out = np.asarray(windows, dtype=float)
+        if self.gain > 1:
+            mean = out.mean(axis=1, keepdims=True)
+            gains = np.exp(rng.uniform(0, np.log(self.gain), size=(len(out), 1)))
+            out = mean + (out - mean) * gains
+        if self.noise_n > 0:
+            out = out + rng.normal(size=out.shape) * rng.uniform(0, self.noise_n,
+                                                                 size=(len(out), 1))
+        return out
+
+    def as_dict(self) -> dict[str, float]:
+        """The bounds as a JSON-ready mapping (metadata and reports)."""
+        return {"noise_n": self.noise_n, "gain": self.gain}
+
+
+#: The augmentation of every detector trained on rig data (``slip train --train-on rig`` and
+#: the report's rig-trained rows): gain up to x4 and noise up to 0.05 N, 2.5 x the rig cell's
+#: largest noise. ``bench/slip_domain_gap.py`` compares it with none and with each half.
+RIG_AUGMENTATION = Augmentation(noise_n=0.05, gain=4.0)
+#: No augmentation (task-set and experimental-set training).
+NO_AUGMENTATION = Augmentation()
 
 
 def windowed(dataset: RigDataset, cases: np.ndarray, tagging: str = "rel_motion_10",
@@ -111,7 +175,8 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
                    feature: str = "force", tagging: str = "rel_motion_10",
                    split: str = "condition", epochs: int = 20, seed: int = 0,
                    experimental: str | Path | None = None,
-                   train_on: str = "rig") -> dict[str, Any]:
+                   train_on: str = "rig",
+                   augmentation: Augmentation | None = None) -> dict[str, Any]:
     """Train one detector on a dataset, save it, and write its metadata beside it.
 
     The detector is built by ``factory`` with only the training options its constructor takes
@@ -119,13 +184,17 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     windows, and evaluated on the held-out split (and on ``experimental``, an xarm dataset
     that is never trained on). ``train_on``: ``"rig"`` (``data`` is a rig set; ``split`` by
     condition or case) or ``"task"`` (``data`` is a task set,
-    :mod:`~bt_assembly.slip.task_data`; a seeded 75/25 split by episode).
+    :mod:`~bt_assembly.slip.task_data`; a seeded 75/25 split by episode). The training
+    windows are augmented with ``augmentation`` (default: :data:`RIG_AUGMENTATION` for rig
+    data unless the detector's ``AUGMENTED_TRAINING`` is false, as the paper's heuristic's;
+    none for a task set, whose windows come from the xArm's own load cell).
 
     Returns:
         The metadata written to :func:`metadata_path` (``out``): ``detector``, ``feature``,
         ``tagging``, ``split``, ``epochs``, ``seed``, ``data`` (folder, seed and fingerprint of
         each dataset), ``train_windows``, ``train_wall_s``, ``metrics`` (split name ->
-        :func:`evaluate`'s result), ``command`` (the command line) and ``metadata_file``.
+        :func:`evaluate`'s result), ``augmentation`` (:meth:`Augmentation.as_dict`),
+        ``command`` (the command line) and ``metadata_file``.
     """
     from .datasets import load_rig_dataset
 
@@ -145,6 +214,11 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
         else:
             train_cases, test_cases = split_by_condition(dataset)
     train = windowed(dataset, train_cases, tagging)
+    if augmentation is None:
+        augmentation = RIG_AUGMENTATION if train_on == "rig" and getattr(
+            factory, "AUGMENTED_TRAINING", True) else NO_AUGMENTATION
+    train_windows = augmentation.apply(train.windows, seed) if augmentation.active \
+        else train.windows
     wanted: dict[str, Any] = {"feature": feature, "epochs": epochs, "seed": seed,
                               "weights": None}
     accepted = inspect.signature(factory).parameters
@@ -152,7 +226,7 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
         wanted = {k: v for k, v in wanted.items() if k in accepted}
     detector = factory(**wanted)
     started = time.perf_counter()
-    detector.fit(train.windows, train.tags)
+    detector.fit(train_windows, train.tags)
     wall_s = time.perf_counter() - started
     detector.save(out)
     sources = {train_on: dataset}
@@ -173,6 +247,7 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
                        "fingerprint": ds.manifest.get("fingerprint")}
                  for key, ds in sources.items()},
         "train_windows": len(train.tags), "train_wall_s": round(wall_s, 2),
+        "augmentation": augmentation.as_dict(),
         "metrics": metrics,
         "command": " ".join(["bt-assembly", *sys.argv[1:]]),
         "metadata_file": str(metadata_path(out)),
