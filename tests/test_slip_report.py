@@ -108,6 +108,20 @@ def test_guard_metrics_beyond_the_paper(built):
         assert len(cusum["latency_s"]) == entry["slipping_instances"]
 
 
+def test_ablation_of_the_slip_mechanisms(built):
+    out, report, _ = built
+    ablation = report["ablation"]
+    assert set(ablation["variants"]) == {"full", "no_static_kinetic_compliance", "none"}
+    assert ablation["variants"]["none"]["mechanisms_off"] == ["lever", "static_kinetic",
+                                                              "texture", "compliance"]
+    for scores in ablation["variants"].values():
+        assert scores["slipping_cases"] == ablation["cases"] == 2
+        assert scores["windows"] > 0 and 0 <= scores["specificity"] <= 1
+    text = (out / "report.md").read_text()
+    assert "## The slip signature is physical: ablation" in text
+    assert "none (no lever, drop, texture or compliance)" in text
+
+
 def test_rig_trained_rows_train_on_augmented_windows(built):
     out, report, _ = built
     for table in ("table1", "table2", "table3"):

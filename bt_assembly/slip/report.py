@@ -48,6 +48,9 @@ Method
       left the detector's 20-sample window (``settle_samples = 19``,
       :func:`~bt_assembly.slip.metrics.stable_mask`): an alarm raised during a slip that
       stays up after it ends is the detection, not a false alarm.
+    - The ablation (:mod:`~bt_assembly.slip.ablation`): Model 1 on 48 rig cases with the
+      finger's slip mechanisms switched off, so no one need suspect the labels of leaking
+      into the signal (4 cases in quick mode).
     - Intervals: 95 % Wilson score intervals of window-level counts
       (:func:`~bt_assembly.slip.training.evaluate`); overlapping windows are not independent,
       so they are optimistic.
@@ -95,6 +98,10 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         before the aggregator).
     ``figure``
         ``file`` and the rig case / experimental instance plotted.
+    ``ablation``
+        Model 1 with the rig's slip mechanisms switched off
+        (:func:`~bt_assembly.slip.ablation.run_ablation`'s result; fractions, not %), or
+        null when Model 1 could not be trained.
     ``runtime_s``
         Wall time of :func:`build_report` so far.
 """
@@ -112,6 +119,7 @@ from typing import Any
 
 import numpy as np
 
+from .ablation import run_ablation
 from .aggregators import aggregate
 from .classical import RandomForestDetector, SvmDetector
 from .datasets import load_rig_dataset
@@ -417,6 +425,14 @@ def _guard_metrics(ctx: _Context, model: str, detector: Any, row: dict[str, Any]
     return entry
 
 
+def _ablation(detector: Any, quick: bool) -> dict[str, Any] | None:
+    """Model 1 on rig cases with the slip mechanisms switched off (None: no Model 1)."""
+    if detector is None:
+        return None
+    grid = dict(forces_n=(1.0, 4.0), mus=(0.5,), seeds=(0,)) if quick else {}
+    return run_ablation(detector, **grid)
+
+
 def _figure(ctx: _Context, detector: Any, path: Path) -> dict[str, Any]:
     """Fig. 6c/6d: true vs predicted slip of Model 1 on one rig and one experimental trace."""
     import matplotlib
@@ -563,6 +579,8 @@ def _markdown(report: dict[str, Any]) -> str:
             f"{_fmt(cusum.get('median_latency_s'), 2)} | {ci('exp_sensitivity')} | "
             f"{ci('exp_specificity')} |")
 
+    lines += _ablation_lines(report.get("ablation"))
+
     errors = [f"- {table} {r['label']} ({r['trained_on']}): {r['error']}"
               for table in ("table1", "table2", "table3") for r in report[table] if r["error"]]
     if errors:
@@ -594,6 +612,32 @@ def _markdown(report: dict[str, Any]) -> str:
               f"- Figure: `{report['figure']['file']}`" if report.get("figure") else
               "- Figure: not drawn yet."]
     return "\n".join(lines) + "\n"
+
+
+#: How the ablation's variants read in the report.
+_VARIANT_LABELS = {"full": "all on",
+                   "no_static_kinetic_compliance": "no static/kinetic drop, pads 20x stiffer",
+                   "none": "none (no lever, drop, texture or compliance)"}
+
+
+def _ablation_lines(ablation: dict[str, Any] | None) -> list[str]:
+    """The report's ablation section (none when Model 1 could not be trained)."""
+    if not ablation:
+        return []
+    lines = ["", "## The slip signature is physical: ablation", "",
+             f"Model 1 on {ablation['cases']} rig cases re-simulated with the finger's slip "
+             f"mechanisms switched off (forces {ablation['forces_n']} N x friction "
+             f"{ablation['mus']}, noise seeds {ablation['seeds']}; {ablation['case']}). If the "
+             "labels leaked into the signal, detection would survive the mechanisms going.", "",
+             "| Mechanisms | Window sensitivity | Window specificity | "
+             "Slips declared within 1 s (vote 7/10) | Median latency (s) |",
+             "|---|---|---|---|---|"]
+    for name, v in ablation["variants"].items():
+        lines.append(f"| {_VARIANT_LABELS.get(name, name)} | {_fmt(_pct(v['sensitivity']))} | "
+                     f"{_fmt(_pct(v['specificity']))} | "
+                     f"{_fmt(_pct(v['declared_within_1s']))} | "
+                     f"{_fmt(v['median_latency_s'], 2)} |")
+    return lines
 
 
 def _augmentation_line(report: dict[str, Any]) -> str:
@@ -664,7 +708,7 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
                              "test_instances": len(ctx.exp_test), "split": "instance 70/30"},
         },
         "table1": [], "table2": [], "table3": [], "table3_model1_by_case": None,
-        "beyond": [], "figure": None, "runtime_s": 0.0,
+        "beyond": [], "figure": None, "ablation": None, "runtime_s": 0.0,
     }
 
     def checkpoint(text: str, row: dict[str, Any] | None = None) -> None:
@@ -710,6 +754,7 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
                 k: {**v, "paper": PAPER["table3"][0][k]} for k, v in row["cells"].items()}}
             report["table3"].append(t3)
             report["figure"] = _figure(ctx, model1, out / "fig6_lstm.png")
+            report["ablation"] = _ablation(model1, quick)
         checkpoint(f"Table II {labels[model]} trained on rig", row)
 
     # Table II, experimental-trained (70/30 by instance)
