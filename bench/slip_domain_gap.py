@@ -12,7 +12,10 @@ Augmentation`) does: a detector (``--detector``, the LSTM by default) trained on
 training split (split by condition) as is, with extra white noise (each window's std drawn
 from U(0, ``noise``) N), with a random gain on the centred window (log-uniform in
 [1, ``gain``]), and with both (the shipped rig weights' setting, ``RIG_AUGMENTATION``), each
-evaluated on the rig's held-out conditions and on the experimental set (window level).
+evaluated on the rig's held-out conditions (also per grip-force band) and on the experimental
+set (window level), and how often it flags the experimental windows tagged no-slip, by the
+number of their 20 samples that slip (0: a fully stable window; 1-9: straddling an onset or a
+slip's end, below rel-motion(10)'s count of 10).
 
 Run ``python bench/slip_domain_gap.py`` after ``make slip-data`` (``--no-train`` skips the
 augmentation runs); writes ``bench/results/slip_domain_gap.json``.
@@ -29,9 +32,11 @@ import numpy as np
 
 from bt_assembly.slip.datasets import load_rig_dataset
 from bt_assembly.slip.experimental import load_experimental_dataset
+from bt_assembly.slip.labels import relative_motion_labels
 from bt_assembly.slip.neural import NeuralDetector
 from bt_assembly.slip.task_data import load_task_dataset
 from bt_assembly.slip.training import Augmentation, evaluate, split_by_condition, windowed
+from bt_assembly.slip.windows import window_counts
 
 #: (name, extra noise std bound in N, gain bound) of each augmentation run.
 AUGMENTATIONS = (("none", 0.0, 1.0), ("noise 0.05 N", 0.05, 1.0), ("gain x4", 0.0, 4.0),
@@ -47,8 +52,34 @@ def window_statistics(windows: np.ndarray) -> dict[str, float]:
             "gradient_std_n": round(float(np.diff(windows, axis=1).std(axis=1).mean()), 4)}
 
 
+#: Grip-force bands (N) of the held-out rig scores: where the rig's sensitivity is lost.
+FORCE_BANDS_N = ((0.0, 0.3), (0.3, 1.0), (1.0, 2.0), (2.0, 3.5), (3.5, 5.01))
+
+
 def percent(metrics: dict) -> list[float]:
     return [round(100 * metrics["sensitivity"], 1), round(100 * metrics["specificity"], 1)]
+
+
+def false_positives_by_slip_samples(detector: NeuralDetector, data,
+                                    slip_samples: np.ndarray) -> dict[str, list]:
+    """Per count of slipping samples in a no-slip-tagged window (0-9): windows, flagged %."""
+    flags = detector.predict(data.windows).astype(bool)
+    out = {}
+    for count in range(10):
+        keep = (data.tags == 0) & (slip_samples == count)
+        if keep.any():
+            out[str(count)] = [int(keep.sum()), round(100 * float(flags[keep].mean()), 1)]
+    return out
+
+
+def by_force(detector: NeuralDetector, data, forces: np.ndarray) -> dict[str, list[float]]:
+    """Sensitivity and specificity (%) of ``detector`` per grip-force band of the cases."""
+    out = {}
+    for low, high in FORCE_BANDS_N:
+        keep = (forces >= low) & (forces < high)
+        part = type(data)(data.windows[keep], data.tags[keep], data.case_index[keep])
+        out[f"{low:g}-{min(high, 5.0):g} N"] = percent(evaluate(detector, part))
+    return out
 
 
 def main() -> None:
@@ -80,6 +111,9 @@ def main() -> None:
         statistics[name] = {str(tag): window_statistics(x[tags == tag]) for tag in (0, 1)}
         print(name, json.dumps(statistics[name]))
     runs = []
+    held_forces = rig.normal_force_n[held_out.case_index]
+    experimental_slip_samples = np.concatenate([
+        window_counts(relative_motion_labels(speed)) for speed in xarm.rel_speed_20hz_m_s])
     if not args.no_train:
         for name, noise, gain in AUGMENTATIONS:
             detector = NeuralDetector(args.detector, epochs=args.epochs, seed=args.seed)
@@ -89,7 +123,10 @@ def main() -> None:
             run = {"augmentation": name, "noise_n": noise, "gain": gain,
                    "train_wall_s": round(time.perf_counter() - started, 1),
                    "rig_held_out": percent(evaluate(detector, held_out)),
-                   "experimental": percent(evaluate(detector, experimental))}
+                   "rig_held_out_by_force": by_force(detector, held_out, held_forces),
+                   "experimental": percent(evaluate(detector, experimental)),
+                   "experimental_flagged_by_slip_samples": false_positives_by_slip_samples(
+                       detector, experimental, experimental_slip_samples)}
             runs.append(run)
             print(json.dumps(run))
     result = {"data": {name: {"folder": str(ds.directory), "seed": ds.seed}

@@ -389,14 +389,15 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_slip_train(args: argparse.Namespace) -> int:
-    from .slip.training import train_detector
+    from .slip.training import NO_AUGMENTATION, train_detector
 
     registry = _registry(args)
     factory = registry.get("slip_detectors", args.detector).factory
     meta = train_detector(factory, args.detector, data=args.data, out=args.out,
                           feature=args.input, tagging=args.tagging, split=args.split,
                           epochs=args.epochs, seed=args.seed, experimental=args.experimental,
-                          train_on=args.train_on)
+                          train_on=args.train_on,
+                          augmentation=NO_AUGMENTATION if args.no_augment else None)
     for name, result in meta["metrics"].items():
         print(f"{args.detector} ({args.input}, {args.tagging}, split by {meta['split']}) on "
               f"{result['windows']} {name} windows: sensitivity "
@@ -618,6 +619,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="what --data holds: a rig set (default) or a task set")
     q.add_argument("--experimental", metavar="DIR",
                    help="also evaluate on an xarm dataset (never trained on)")
+    q.add_argument("--no-augment", action="store_true",
+                   help="rig data: train on the windows as they are, without the sensor "
+                        "augmentation (random gain up to x4, noise up to 0.05 N)")
     q.add_argument("--out", required=True, metavar="FILE",
                    help="the weights file; its metadata goes to FILE's stem + .meta.json")
     q.set_defaults(func=cmd_slip_train)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -78,6 +80,12 @@ def test_cli_generate_and_train(tmp_path):
         result = cli("slip", "train", "--detector", detector, "--data", str(data), "--epochs",
                      "1", "--split", "case", "--out", str(tmp_path / detector))
         assert result.returncode == 0, result.stderr
+    result = cli("slip", "train", "--detector", "svm", "--data", str(data), "--split", "case",
+                 "--no-augment", "--out", str(tmp_path / "plain.json"))
+    assert result.returncode == 0, result.stderr
+    meta = json.loads((tmp_path / "plain.meta.json").read_text())
+    assert meta["augmentation"] == {"noise_n": 0.0, "gain": 1.0}
+    assert json.loads((tmp_path / "svm.meta.json").read_text())["augmentation"]["gain"] == 4.0
     result = cli("slip", "train", "--detector", "lstn", "--data", str(data), "--out", str(out))
     assert result.returncode == 2 and "did you mean 'lstm'" in result.stderr
 
