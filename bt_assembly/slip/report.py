@@ -331,15 +331,15 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
                            "train_windows": len(train.tags), "train_s": None,
                            "error": None, "confusion": {"rig": None, "experimental": None},
                            "cells": {}}
-    augmentation = RIG_AUGMENTATION if trained_on == "rig" and model != "heuristic" \
+    detector = _make(model, feature, epochs, ctx.seed)
+    # as `slip train` does: rig data is augmented for the learned detectors
+    augmentation = RIG_AUGMENTATION if trained_on == "rig" and detector.AUGMENTED_TRAINING \
         else NO_AUGMENTATION
     row["augmentation"] = augmentation.as_dict()
     windows = augmentation.apply(train.windows, ctx.seed) if augmentation.active \
         else train.windows
-    detector = None
     started = time.perf_counter()
     try:
-        detector = _make(model, feature, epochs, ctx.seed)
         detector.fit(windows, train.tags)
     except (ValueError, RuntimeError) as error:
         row["error"] = f"training failed: {error}"
