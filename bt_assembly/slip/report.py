@@ -366,21 +366,38 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
     return row, detector
 
 
-def _after_aggregator(ctx: _Context, probabilities: np.ndarray, case_index: np.ndarray,
-                      window: int, flag_threshold: float, aggregator: dict[str, Any]
-                      ) -> dict[str, Any]:
-    """False alarms and latencies of one detector's experimental probabilities after one
-    aggregator (``{"kind": ..., **params}``), per instance and pooled."""
+def after_aggregator(dataset: Any, probabilities: np.ndarray, case_index: np.ndarray,
+                     window: int, flag_threshold: float, aggregator: dict[str, Any]
+                     ) -> dict[str, Any]:
+    """False alarms and latencies of a detector's probabilities after one aggregator.
+
+    Args:
+        dataset: a slip dataset (``slip_20hz``, ``t_20hz_s``, ``onset_s`` per row).
+        probabilities: the detector's probability per window of every row, in the order of
+            :func:`~bt_assembly.slip.training.windowed` over ``range(len(dataset))``.
+        case_index: the row of each window.
+        window: the detector's window (its first ``window - 1`` ticks have no output).
+        flag_threshold: the detector's decision threshold (for the vote).
+        aggregator: ``{"kind": "vote" | "cusum", **params}``.
+
+    Returns:
+        ``aggregator``, ``false_alarms`` (alarms raised while no slip is in the window,
+        :func:`~bt_assembly.slip.metrics.false_alarm_count` with ``settle_samples =
+        window - 1``), ``stable_minutes``, ``false_alarms_per_min`` (pooled),
+        ``false_alarms_per_min_median`` (over rows), ``instances_with_false_alarm``,
+        ``slipping_instances``, ``detected``, ``median_latency_s`` and ``latency_s`` (per
+        slipping row; NaN: missed).
+    """
     params = {k: v for k, v in aggregator.items() if k != "kind"}
     alarms, stable_samples, rates, latencies = 0, 0, [], []
     with_alarm = slipping = 0
-    for row_index in ctx.exp_all:
+    for row_index in range(len(dataset)):
         p = probabilities[case_index == row_index]
         ticks = np.concatenate((np.full(window - 1, np.nan), p))
         flags = aggregate(aggregator["kind"], ticks, flag_threshold=flag_threshold, **params)
-        labels = np.asarray(ctx.exp.slip_20hz[row_index], dtype=bool)
-        t = np.asarray(ctx.exp.t_20hz_s[row_index], dtype=float)
-        onset = float(ctx.exp.onset_s[row_index])
+        labels = np.asarray(dataset.slip_20hz[row_index], dtype=bool)
+        t = np.asarray(dataset.t_20hz_s[row_index], dtype=float)
+        onset = float(dataset.onset_s[row_index])
         count = false_alarm_count(flags, labels, window - 1)
         alarms += count
         with_alarm += int(count > 0)
@@ -420,8 +437,8 @@ def _guard_metrics(ctx: _Context, model: str, detector: Any, row: dict[str, Any]
     data = ctx.windows("exp_all", "rel_motion_10")
     probabilities = detector.predict_proba(data.windows)
     args = (probabilities, data.case_index, detector.window_size, detector.threshold)
-    entry.update(_after_aggregator(ctx, *args, VOTE))
-    entry["cusum"] = _after_aggregator(ctx, *args, CUSUM)
+    entry.update(after_aggregator(ctx.exp, *args, VOTE))
+    entry["cusum"] = after_aggregator(ctx.exp, *args, CUSUM)
     return entry
 
 
