@@ -77,8 +77,7 @@ def by_force(detector: NeuralDetector, data, forces: np.ndarray) -> dict[str, li
     out = {}
     for low, high in FORCE_BANDS_N:
         keep = (forces >= low) & (forces < high)
-        part = type(data)(data.windows[keep], data.tags[keep], data.case_index[keep])
-        out[f"{low:g}-{min(high, 5.0):g} N"] = percent(evaluate(detector, part))
+        out[f"{low:g}-{min(high, 5.0):g} N"] = percent(evaluate(detector, data.subset(keep)))
     return out
 
 

@@ -40,7 +40,6 @@ SEEDS = (0, 1)
 CATCH_S = 1.0
 #: Record length of each case, in s (the rig set's).
 DURATION_S = 6.5
-_VOTE = {"window": 10, "threshold": 7}
 
 
 def ablation_case(normal_force_n: float, mu: float) -> RigCase:
@@ -63,7 +62,8 @@ def _detection(detector: Any, traces: Sequence[Any]) -> dict[str, Any]:
             continue
         slipping += 1
         ticks = np.concatenate((np.full(detector.window_size - 1, np.nan), probabilities))
-        flags = aggregate("vote", ticks, flag_threshold=detector.threshold, **_VOTE)
+        # the vote's defaults are the paper's: 7 of the last 10 flags
+        flags = aggregate("vote", ticks, flag_threshold=detector.threshold)
         latency = detection_latency_s(flags, trace.slip_onset_s, trace.t_20hz_s)
         if latency <= CATCH_S:
             declared += 1

@@ -216,7 +216,7 @@ def stable_mask(labels: np.ndarray | Sequence[bool], settle_samples: int = 0) ->
     # slip somewhere in [i - settle_samples, i]: a running count over the trailing window
     counts = np.cumsum(np.concatenate(([0], slip.astype(np.int64))))
     lower = np.maximum(np.arange(slip.size) - settle_samples, 0)
-    return counts[np.arange(1, slip.size + 1)] - counts[lower] == 0
+    return counts[1:] - counts[lower] == 0
 
 
 def false_alarm_count(flags: np.ndarray | Sequence[bool],

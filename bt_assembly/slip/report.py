@@ -135,6 +135,7 @@ from .neural import NeuralDetector
 from .training import (
     NO_AUGMENTATION,
     RIG_AUGMENTATION,
+    Augmentation,
     Windowed,
     evaluate,
     split_by_case,
@@ -256,8 +257,7 @@ def _make(model: str, feature: str, epochs: int, seed: int) -> Any:
 def _subsample(data: Windowed, limit: int | None, rng: np.random.Generator) -> Windowed:
     if limit is None or len(data.tags) <= limit:
         return data
-    keep = np.sort(rng.choice(len(data.tags), size=limit, replace=False))
-    return Windowed(data.windows[keep], data.tags[keep], data.case_index[keep])
+    return data.subset(np.sort(rng.choice(len(data.tags), size=limit, replace=False)))
 
 
 def _pct(value: float) -> float | None:
@@ -336,8 +336,7 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
     augmentation = RIG_AUGMENTATION if trained_on == "rig" and detector.AUGMENTED_TRAINING \
         else NO_AUGMENTATION
     row["augmentation"] = augmentation.as_dict()
-    windows = augmentation.apply(train.windows, ctx.seed) if augmentation.active \
-        else train.windows
+    windows = augmentation.apply(train.windows, ctx.seed)
     started = time.perf_counter()
     try:
         detector.fit(windows, train.tags)
@@ -661,7 +660,7 @@ def _augmentation_line(report: dict[str, Any]) -> str:
     """The Method line on the rig-trained rows' training-time augmentation."""
     used = {(a["noise_n"], a["gain"]) for table in ("table2", "table3")
             for r in report[table] if r["trained_on"] == "rig"
-            and (a := r.get("augmentation")) and (a["noise_n"] > 0 or a["gain"] > 1)}
+            and (a := r.get("augmentation")) and Augmentation(**a).active}
     if not used:
         return "- No training-time augmentation."
     text = ", ".join(f"gain log-uniform in [1, {gain:g}] on the window's variation and white "

@@ -47,6 +47,10 @@ class Windowed:
     tags: np.ndarray
     case_index: np.ndarray
 
+    def subset(self, keep: np.ndarray) -> Windowed:
+        """The windows selected by ``keep`` (a boolean mask or indices)."""
+        return Windowed(self.windows[keep], self.tags[keep], self.case_index[keep])
+
 
 @dataclass(frozen=True)
 class Augmentation:
@@ -84,9 +88,12 @@ class Augmentation:
         return self.noise_n > 0 or self.gain > 1
 
     def apply(self, windows: np.ndarray, seed: int) -> np.ndarray:
-        """Augmented copies of ``windows`` (shape (n, w)), drawn from ``seed``."""
-        rng = np.random.default_rng(seed)
+        """Augmented copies of ``windows`` (shape (n, w)), drawn from ``seed``; ``windows``
+        themselves (as floats) when :attr:`active` is false."""
         out = np.asarray(windows, dtype=float)
+        if not self.active:
+            return out
+        rng = np.random.default_rng(seed)
         if self.gain > 1:
             mean = out.mean(axis=1, keepdims=True)
             gains = np.exp(rng.uniform(0, np.log(self.gain), size=(len(out), 1)))
@@ -217,8 +224,7 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     if augmentation is None:
         augmentation = RIG_AUGMENTATION if train_on == "rig" and getattr(
             factory, "AUGMENTED_TRAINING", True) else NO_AUGMENTATION
-    train_windows = augmentation.apply(train.windows, seed) if augmentation.active \
-        else train.windows
+    train_windows = augmentation.apply(train.windows, seed)
     wanted: dict[str, Any] = {"feature": feature, "epochs": epochs, "seed": seed,
                               "weights": None}
     accepted = inspect.signature(factory).parameters
