@@ -23,6 +23,10 @@ from bt_assembly.slip.neural import (
 from bt_assembly.slip.windows import FEATURE_KINDS, sliding_windows
 
 NEURAL = {"lstm": LstmDetector, "rnn": RnnDetector, "cnn": CnnDetector}
+#: Against the float32 torch model: its 20 recurrent steps round differently on different
+#: CPUs' kernels (1.2e-5 seen on an AMD EPYC with random weights); the float64 comparisons
+#: at 1e-12 are the exact check of the streaming arithmetic.
+FLOAT32_ATOL = 5e-5
 
 
 def dataset(traces=40, seed=0):
@@ -153,8 +157,8 @@ def test_streaming_the_shipped_weights_matches_the_torch_model(name, variant, mo
     monkeypatch.setattr(detector, "predict_proba", lambda w: pytest.fail("torch was called"))
     streamed = stream(detector, force)
     assert np.isnan(streamed[:19]).all() and not np.isnan(streamed[19:]).any()
-    np.testing.assert_allclose(streamed[19:], batch, rtol=0, atol=1e-5)
-    np.testing.assert_allclose(streamed[19:], via_torch[19:], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(streamed[19:], batch, rtol=0, atol=FLOAT32_ATOL)
+    np.testing.assert_allclose(streamed[19:], via_torch[19:], rtol=0, atol=FLOAT32_ATOL)
     np.testing.assert_allclose(streamed[19:], torch64(detector, windows), rtol=0, atol=1e-12)
 
 
@@ -180,7 +184,7 @@ def test_streaming_matches_torch_for_every_feature_and_scaling(name, feature, sc
     force = grasp_trace(seed=1)
     windows = sliding_windows(force)
     streamed = stream(detector, force)[19:]
-    np.testing.assert_allclose(streamed, detector.predict_proba(windows), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(streamed, detector.predict_proba(windows), rtol=0, atol=FLOAT32_ATOL)
     np.testing.assert_allclose(streamed, torch64(detector, windows), rtol=0, atol=1e-12)
 
 
@@ -190,18 +194,21 @@ def test_streaming_follows_new_weights_after_fit_and_a_replaced_network():
     detector = RnnDetector(epochs=1, seed=1)
     detector.fit(windows, labels)
     first = stream(detector, force)[19:]
-    np.testing.assert_allclose(first, detector.predict_proba(sliding_windows(force)), atol=1e-5)
+    np.testing.assert_allclose(first, detector.predict_proba(sliding_windows(force)),
+                               atol=FLOAT32_ATOL)
     detector.seed = 2
     detector.fit(windows, labels)
     second = stream(detector, force)[19:]
-    np.testing.assert_allclose(second, detector.predict_proba(sliding_windows(force)), atol=1e-5)
+    np.testing.assert_allclose(second, detector.predict_proba(sliding_windows(force)),
+                               atol=FLOAT32_ATOL)
     assert np.abs(first - second).max() > 1e-3
     replaced = copy.deepcopy(detector.network)  # swapped in by hand: noticed without a call
     with torch.no_grad():
         replaced.head[2].bias += 1.0
     detector.network = replaced
     third = stream(detector, force)[19:]
-    np.testing.assert_allclose(third, detector.predict_proba(sliding_windows(force)), atol=1e-5)
+    np.testing.assert_allclose(third, detector.predict_proba(sliding_windows(force)),
+                               atol=FLOAT32_ATOL)
     assert np.abs(third - second).max() > 1e-3
 
 

@@ -8,8 +8,19 @@ import json
 import pytest
 
 from bt_assembly.slip.datasets import generate_rig_dataset
-from bt_assembly.slip.experimental import generate_experimental_dataset
-from bt_assembly.slip.report import CELLS, PAPER, TABLE2_MODELS, build_report, paper_table2
+from bt_assembly.slip.experimental import (
+    generate_experimental_dataset,
+    load_experimental_dataset,
+)
+from bt_assembly.slip.feasibility import dataset_latency_bound
+from bt_assembly.slip.report import (
+    CELLS,
+    PAPER,
+    TABLE2_MODELS,
+    VOTE,
+    build_report,
+    paper_table2,
+)
 
 TINY_EXP = dict(instances=4, hold_s=0.4, slide_distance_m=0.012, slide_speed_m_s=0.025,
                 tail_s=0.2)
@@ -120,6 +131,29 @@ def test_ablation_of_the_slip_mechanisms(built):
     text = (out / "report.md").read_text()
     assert "## The slip signature is physical: ablation" in text
     assert "none (no lever, drop, texture or compliance)" in text
+
+
+def test_what_the_tags_allow(datasets, built):
+    out, report, _ = built
+    bounds = report["feasibility"]
+    assert [(b["aggregator"]["kind"], b["latency_s"], b["tagging"]) for b in bounds] == [
+        ("vote", 0.4, "rel_motion_10"), ("vote", 0.4, "rel_motion_5"),
+        ("cusum", 0.2, "rel_motion_10"), ("cusum", 0.2, "rel_motion_5")]
+    # The tiny records slip 0.54-0.69 s in and their first window ends at 0.95 s: no tick
+    # within the targets has the 7 (vote) or 4 (CUSUM) windows an alarm needs behind it.
+    for bound in bounds:
+        assert bound["slipping_records"] == TINY_EXP["instances"]
+        assert bound["needed_in_time"] == 2
+        assert bound["cost_counts"] == {"inf": 4}
+        assert bound["min_false_positives"] is None and bound["max_specificity"] is None
+    assert bounds[0]["no_slip_windows"] == bounds[2]["no_slip_windows"] > 0
+    # Given a second, every slip can be caught with no flag on a no-slip window.
+    late = dataset_latency_bound(load_experimental_dataset(datasets[1]), 1.0, VOTE)
+    assert late["cost_counts"] == {"0": 4} and late["max_specificity"] == 1.0
+    text = (out / "report.md").read_text()
+    assert "## What the tags allow: latency against specificity" in text
+    assert (f"| vote | < 400 ms | Rel. motion (10) | inf (4 slips) | n/a of "
+            f"{bounds[0]['no_slip_windows']} | n/a |") in text
 
 
 def test_rig_trained_rows_train_on_augmented_windows(built):

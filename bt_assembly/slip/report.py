@@ -48,6 +48,12 @@ Method
       left the detector's 20-sample window (``settle_samples = 19``,
       :func:`~bt_assembly.slip.metrics.stable_mask`): an alarm raised during a slip that
       stays up after it ends is the detection, not a false alarm.
+    - What the tags allow (:mod:`~bt_assembly.slip.feasibility`): for the issue's latency
+      targets (:data:`LATENCY_TARGETS`: under 0.4 s after the vote, 0.2 s after the CUSUM)
+      and the taggings rel-motion(10) and (5), the fewest no-slip windows any detector that
+      detects every experimental slip must flag for a median latency under the target, and
+      the highest experimental window specificity it can then have. Computed from the tags
+      alone, before any training.
     - The ablation (:mod:`~bt_assembly.slip.ablation`): Model 1 on 48 rig cases with the
       finger's slip mechanisms switched off, so no one need suspect the labels of leaking
       into the signal (4 cases in quick mode).
@@ -96,6 +102,12 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         ``exp_sensitivity`` / ``exp_specificity`` / ``rig_sensitivity`` /
         ``rig_specificity`` as ``{"value": %, "ci95": [low %, high %]}`` (window level,
         before the aggregator).
+    ``feasibility``
+        One entry per latency target and tagging:
+        :func:`~bt_assembly.slip.feasibility.dataset_latency_bound`'s result on the
+        experimental set (``aggregator``, ``tagging``, ``latency_s``, ``slipping_records``,
+        ``needed_in_time``, ``no_slip_windows``, ``min_false_positives``,
+        ``max_specificity`` (a fraction, not %) and ``cost_counts``).
     ``figure``
         ``file`` and the rig case / experimental instance plotted.
     ``ablation``
@@ -124,6 +136,7 @@ from .aggregators import aggregate
 from .classical import RandomForestDetector, SvmDetector
 from .datasets import load_rig_dataset
 from .experimental import load_experimental_dataset
+from .feasibility import dataset_latency_bound
 from .heuristic import GradientHeuristic
 from .metrics import (
     detection_latency_s,
@@ -153,6 +166,8 @@ VOTE = {"kind": "vote", "window": 10, "threshold": 7}
 #: The faster aggregator of the guard metrics: the CUSUM with its defaults (a step to p = 1
 #: is declared on the 4th tick, the vote's on the 7th).
 CUSUM = {"kind": "cusum", "drift": 0.5, "threshold": 2.0}
+#: The issue's latency targets: the median after the vote under 0.4 s, after the CUSUM 0.2 s.
+LATENCY_TARGETS = ((VOTE, 0.4), (CUSUM, 0.2))
 #: Held-out bands of :func:`split_by_condition` (its defaults).
 MU_BAND = (0.45, 0.6)
 FORCE_BAND_N = (1.5, 2.5)
@@ -595,6 +610,7 @@ def _markdown(report: dict[str, Any]) -> str:
             f"{_fmt(cusum.get('median_latency_s'), 2)} | {ci('exp_sensitivity')} | "
             f"{ci('exp_specificity')} |")
 
+    lines += _feasibility_lines(report.get("feasibility"))
     lines += _ablation_lines(report.get("ablation"))
 
     errors = [f"- {table} {r['label']} ({r['trained_on']}): {r['error']}"
@@ -628,6 +644,30 @@ def _markdown(report: dict[str, Any]) -> str:
               f"- Figure: `{report['figure']['file']}`" if report.get("figure") else
               "- Figure: not drawn yet."]
     return "\n".join(lines) + "\n"
+
+
+def _feasibility_lines(bounds: list[dict[str, Any]] | None) -> list[str]:
+    """The report's section on what the tags allow (none in an older report)."""
+    if not bounds:
+        return []
+    lines = ["", "## What the tags allow: latency against specificity", "",
+             "From the experimental set's tags alone, before any detector: the windows that "
+             "end just after an onset hold a few slipping samples and are tagged no-slip, so "
+             "an aggregator that alarms soon after the onset must be fed flags on them. For a "
+             "detector that detects every slip, a median latency under the target needs half "
+             "the slips detected in time; the fewest no-slip windows it must then flag, and "
+             "the highest window specificity left (`bt_assembly/slip/feasibility.py`):", "",
+             "| Aggregator | Latency target | Tagging | No-slip windows flagged per slip in "
+             "time | Fewest false positives | Highest specificity (exp) |",
+             "|---|---|---|---|---|---|"]
+    for bound in bounds:
+        kind = bound["aggregator"]["kind"]
+        per_slip = ", ".join(f"{cost} ({n} slips)" for cost, n in bound["cost_counts"].items())
+        lines.append(f"| {kind} | < {bound['latency_s'] * 1000:.0f} ms | "
+                     f"{_TAGGING_LABELS[bound['tagging']]} | {per_slip} | "
+                     f"{_fmt(bound['min_false_positives'], 0)} of {bound['no_slip_windows']} | "
+                     f"{_fmt(_pct(bound['max_specificity']))} |")
+    return lines
 
 
 #: How the ablation's variants read in the report.
@@ -725,6 +765,9 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
         },
         "table1": [], "table2": [], "table3": [], "table3_model1_by_case": None,
         "beyond": [], "figure": None, "ablation": None, "runtime_s": 0.0,
+        "feasibility": [dataset_latency_bound(ctx.exp, latency, aggregator, tagging=tagging)
+                        for aggregator, latency in LATENCY_TARGETS
+                        for tagging in ("rel_motion_10", "rel_motion_5")],
     }
 
     def checkpoint(text: str, row: dict[str, Any] | None = None) -> None:

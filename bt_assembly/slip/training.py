@@ -116,26 +116,38 @@ RIG_AUGMENTATION = Augmentation(noise_n=0.05, gain=4.0)
 NO_AUGMENTATION = Augmentation()
 
 
-def windowed(dataset: RigDataset, cases: np.ndarray, tagging: str = "rel_motion_10",
-             window: int = 20) -> Windowed:
-    """Windows and tags of ``cases`` (dataset row indices).
-
-    Relative-motion labels use the dataset's ``slip_speed_m_s`` when it has one (the task set's
-    5 mm/s), else :data:`~bt_assembly.slip.labels.REL_SPEED_THRESHOLD_M_S`.
-    """
+def _check_tagging(tagging: str) -> None:
     if tagging not in TAGGINGS:
         raise ValueError(f"unknown tagging {tagging!r}; known: {', '.join(TAGGINGS)}")
+
+
+def record_tags(dataset: RigDataset, row: int, tagging: str = "rel_motion_10",
+                window: int = 20) -> np.ndarray:
+    """The tags of one dataset row's windows (boolean, one per window, as :func:`windowed`).
+
+    Relative-motion labels use the dataset's ``slip_speed_m_s`` when it has one (the task set's
+    5 mm/s), else :data:`~bt_assembly.slip.labels.REL_SPEED_THRESHOLD_M_S`; incipient labels
+    follow the row's ``onset_s``.
+    """
+    _check_tagging(tagging)
+    if tagging == "incipient_2":
+        labels = incipient_labels(dataset.t_20hz_s[row], float(dataset.onset_s[row]))
+    else:
+        threshold = getattr(dataset, "slip_speed_m_s", REL_SPEED_THRESHOLD_M_S)
+        labels = relative_motion_labels(dataset.rel_speed_20hz_m_s[row], threshold)
+    return tag_windows(labels, window, tagging)
+
+
+def windowed(dataset: RigDataset, cases: np.ndarray, tagging: str = "rel_motion_10",
+             window: int = 20) -> Windowed:
+    """Windows and tags (:func:`record_tags`) of ``cases`` (dataset row indices)."""
+    _check_tagging(tagging)
     windows, tags, owners = [], [], []
     for row in cases:
         force = np.asarray(dataset.force_20hz_n[row], dtype=float)
-        if tagging == "incipient_2":
-            labels = incipient_labels(dataset.t_20hz_s[row], float(dataset.onset_s[row]))
-        else:
-            threshold = getattr(dataset, "slip_speed_m_s", REL_SPEED_THRESHOLD_M_S)
-            labels = relative_motion_labels(dataset.rel_speed_20hz_m_s[row], threshold)
         w = sliding_windows(force, window, copy=True)
         windows.append(w)
-        tags.append(tag_windows(labels, window, tagging).astype(np.int8))
+        tags.append(record_tags(dataset, row, tagging, window).astype(np.int8))
         owners.append(np.full(len(w), row))
     return Windowed(np.concatenate(windows), np.concatenate(tags), np.concatenate(owners))
 
