@@ -352,7 +352,7 @@ def drive_reference_m(s: float, speed_m_s: float, tau_s: float,
         return 0.0
     if slide_s is None or s <= slide_s:
         return speed_m_s * (s - tau_s * (1.0 - math.exp(-s / tau_s)))
-    at_stop = speed_m_s * (slide_s - tau_s * (1.0 - math.exp(-slide_s / tau_s)))
+    at_stop = drive_reference_m(slide_s, speed_m_s, tau_s)
     speed_at_stop = speed_m_s * (1.0 - math.exp(-slide_s / tau_s))
     return at_stop + speed_at_stop * tau_s * (1.0 - math.exp(-(s - slide_s) / tau_s))
 

@@ -68,7 +68,7 @@ def _detection(detector: Any, traces: Sequence[Any]) -> dict[str, Any]:
         if latency <= CATCH_S:
             declared += 1
             latencies.append(latency)
-    return {"windows": matrix.tp + matrix.fn + matrix.tn + matrix.fp,
+    return {"windows": matrix.n,
             "sensitivity": matrix.sensitivity, "specificity": matrix.specificity,
             "slipping_cases": slipping,
             "declared_within_1s": declared / slipping if slipping else math.nan,

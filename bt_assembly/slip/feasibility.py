@@ -25,13 +25,16 @@ as many of those can be slip-tagged as the tags say.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .aggregators import make_aggregator
 from .metrics import TIME_TOLERANCE_S
+from .training import record_tags
 
 
 @dataclass(frozen=True)
@@ -71,8 +74,6 @@ def alarm_requirement(kind: str, flag_threshold: float = 0.5, **params: Any
     Raises:
         ValueError: an unknown kind, or a CUSUM whose drift is below ``flag_threshold`` or 1.
     """
-    from .aggregators import make_aggregator
-
     aggregator = make_aggregator(kind, **params)
     if kind == "vote":
         return AlarmRequirement(aggregator.threshold, aggregator.window)
@@ -127,9 +128,8 @@ def alarm_cost(tags: np.ndarray, t_s: np.ndarray, onset_s: float, latency_s: flo
     seen = last - first + 1
     slip = slip_before[last + 1] - slip_before[first]
     cost = np.where(seen >= requirement.min_flags,
-                    np.maximum(0, requirement.min_flags - slip), np.iinfo(np.int64).max)
-    best = int(cost.min())
-    return math.inf if best == np.iinfo(np.int64).max else float(best)
+                    np.maximum(0, requirement.min_flags - slip), math.inf)
+    return float(cost.min())
 
 
 def latency_bound(records: Iterable[tuple[np.ndarray, np.ndarray, float]], latency_s: float,
@@ -165,16 +165,13 @@ def latency_bound(records: Iterable[tuple[np.ndarray, np.ndarray, float]], laten
     cheapest = sorted(costs)[:needed]
     feasible = needed > 0 and math.isfinite(cheapest[-1])
     minimum = int(sum(cheapest)) if feasible else None
-    counts: dict[str, int] = {}
-    for cost in sorted(costs):
-        key = "inf" if math.isinf(cost) else str(int(cost))
-        counts[key] = counts.get(key, 0) + 1
+    counts = Counter("inf" if math.isinf(cost) else str(int(cost)) for cost in sorted(costs))
     return {
         "latency_s": latency_s, "slipping_records": len(costs), "needed_in_time": needed,
         "no_slip_windows": no_slip, "min_false_positives": minimum,
         "max_specificity": (1.0 - minimum / no_slip) if minimum is not None and no_slip
         else None,
-        "cost_counts": counts,
+        "cost_counts": dict(counts),
     }
 
 
@@ -195,8 +192,6 @@ def dataset_latency_bound(dataset: Any, latency_s: float, aggregator: dict[str, 
     Returns:
         :func:`latency_bound`'s result with ``aggregator`` and ``tagging`` added.
     """
-    from .training import record_tags
-
     params = {k: v for k, v in aggregator.items() if k != "kind"}
     requirement = alarm_requirement(aggregator["kind"], flag_threshold, **params)
     records = ((record_tags(dataset, row, tagging, window_size),
