@@ -1,10 +1,13 @@
 """The ``yolo_obb`` block detector: the trained YOLO-OBB network, then a pose from depth.
 
-The network is rebuilt from the model yaml stored in the weights' metadata and given the
-tensors of the weights file (:mod:`bt_assembly.vision.weights_file`: nothing in either file can
-execute code). Inference is ultralytics' own pre- and post-processing, called directly: a
-letterbox to the training image size (long side, padded to the stride), the fused network, and
-rotated non-maximum suppression; boxes are scaled back to the frame's pixels, and
+The network is built from the project's own architecture (with the numbers the weights'
+metadata may choose, checked) and given the checked tensors of the weights file
+(:mod:`bt_assembly.vision.weights_file`: nothing in either file can execute code). A network
+whose output on a blank image is not finite is refused when the detector is made, and a frame
+on which its output is not finite is an error, never a detection with a NaN score. Inference
+is ultralytics' own pre- and post-processing, called directly: a letterbox to the training
+image size (long side, padded to the stride), the fused network, and rotated non-maximum
+suppression; boxes are scaled back to the frame's pixels, and
 :func:`bt_assembly.vision.pose.estimate_pose` turns each into a table pose.
 
 A detection's confidence is the network's box score times the pose confidence, so a box whose
@@ -19,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import UsageError, one_line
 from ..protocols import CameraFrame, Detection
 from ..tree.params import Param
 from .pose import box_from_xywhr, estimate_pose
@@ -99,6 +102,17 @@ class YoloObbDetector:
 
         self._letterbox = LetterBox(new_shape=(self.image_size, self.image_size), auto=True,
                                     stride=self.stride)
+        with torch.inference_mode():  # finite weights can still overflow on every image
+            probe = self.network(torch.full((1, 3, 64, 64), 0.5))
+        if not self._finite(probe):
+            raise UsageError(one_line(f"block detector weights '{self.weights}': the network's "
+                                      "output on a blank image is not finite"))
+
+    def _finite(self, raw) -> bool:
+        """Whether the network's raw output (a tensor, or a tuple whose first item is the
+        predictions) is finite throughout."""
+        prediction = raw[0] if isinstance(raw, (list, tuple)) else raw
+        return bool(self._torch.isfinite(prediction).all())
 
     def boxes(self, rgb: np.ndarray) -> np.ndarray:
         """Raw detections of an RGB image: (n, 7) rows ``x y w h angle score class`` in pixels."""
@@ -110,6 +124,9 @@ class YoloObbDetector:
         tensor = tensor.unsqueeze(0).float() / 255.0
         with torch.inference_mode():
             raw = self.network(tensor)
+            if not self._finite(raw):
+                raise UsageError(one_line(f"yolo_obb: the network's output is not finite "
+                                          f"(weights '{self.weights}')"))
             pred = nms.non_max_suppression(raw, self.confidence, self.iou, nc=len(self.names),
                                            rotated=True, max_det=50)[0]
         if pred.shape[0] == 0:
