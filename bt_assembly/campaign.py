@@ -4,12 +4,23 @@
 seeds ``S, S+1, ..., S+N-1`` (episode ``i`` is ``bt-assembly run TREE --seed S+i``) on ``K``
 local processes and writes, in ``DIR``:
 
-- ``episodes.jsonl``: one :class:`EpisodeResult` per line, appended (and flushed to disk) as
-  each episode ends, in completion order. An interrupted campaign started again with the same
-  tree and seeds keeps every complete line, drops a torn last line, and runs only the seeds
-  that are missing: no episode lost or counted twice. A different tree file (by SHA-256) or
-  seed range is refused unless ``overwrite``.
-- ``summary.json``: :func:`summarize` of all episodes (keys in its docstring).
+- ``episodes.jsonl``: a header line (the campaign and its identity, :meth:`Campaign.header`),
+  then one :class:`EpisodeResult` per line, appended (and ``fsync``-ed) as each episode ends,
+  in completion order. An interrupted campaign started again with the same identity keeps
+  every valid record and runs only the seeds that are missing: no episode lost or counted
+  twice. Records are never deleted (only ``--overwrite`` starts the file again): a run with
+  fewer episodes than a previous one keeps the later seeds' records (its summary covers its
+  own seeds and counts the others in ``kept_outside``); a line that is not a valid record (a
+  line torn by a kill, garbage, another schema, a second record of a seed) is moved, bytes
+  and reason, to ``episodes.rejected.jsonl`` with a one-line warning, and its seed runs
+  again; the file is rewritten only atomically (:func:`bt_assembly.records.atomic_write`).
+  Another campaign's folder (any :data:`IDENTITY` key differs: the tree file, an included
+  file, the expanded tree, the fault matrix, the plugins' versions, a weights file, the first
+  seed or the criteria) is refused unless ``overwrite``.
+- ``summary.json``: :func:`summarize` of this run's seeds (keys in its docstring), written
+  atomically.
+- ``campaign.lock``: locked (``flock``) while a campaign writes in the folder; a second one
+  started there is refused at once (:class:`bt_assembly.records.FolderLock`).
 
 Success criteria (:class:`TaskMonitor`, checked every tick from ground truth, never from
 what the tree believes):
@@ -48,21 +59,33 @@ Any other declaration is a *false declaration*.
 
 from __future__ import annotations
 
+import base64
 import functools
 import hashlib
 import json
 import math
 import os
+import sys
 import time
+import types
+import typing
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import UsageError
+from .errors import UsageError, one_line
+from .files import (
+    MAX_CAMPAIGN_RECORDS_BYTES,
+    MAX_TENSOR_WEIGHTS_BYTES,
+    MAX_TREE_BYTES,
+    MIB,
+    read_bounded,
+)
+from .records import FolderLock, append_lines, atomic_write, check_folder_writable
 from .runner import WORLD_PATH
 
 #: Relative speed of the held block in the fingers above which it slips, in m/s. A settled
@@ -81,8 +104,12 @@ MIN_SLIP_MM = 5.0
 MERGE_GAP_S = 1.0
 #: Friction utilization at or above which a stuck grasp is at incipient slip.
 INCIPIENT_UTILIZATION = 0.8
-FORMAT = "bt-assembly-campaign/1"
+#: The records' format: version 2 added the identity of included files, the expanded tree,
+#: the plugins and the weights files to the header (a folder of version 1 is refused).
+FORMAT = "bt-assembly-campaign/2"
 EPISODES_FILE = "episodes.jsonl"
+#: Lines of ``episodes.jsonl`` that were not valid records, kept (never deleted).
+REJECTED_FILE = "episodes.rejected.jsonl"
 SUMMARY_FILE = "summary.json"
 
 
@@ -495,74 +522,406 @@ class Campaign:
     def seeds(self) -> list[int]:
         return list(range(self.seed, self.seed + self.episodes))
 
-    def header(self) -> dict[str, Any]:
-        digest = hashlib.sha256(Path(self.tree).read_bytes()).hexdigest()
-        faults = (hashlib.sha256(Path(self.faults).read_bytes()).hexdigest()
-                  if self.faults else None)
-        return {"type": "campaign", "format": FORMAT, "tree_sha256": digest,
-                "faults_sha256": faults, **asdict(self)}
+    def header(self, registry: Any = None) -> dict[str, Any]:
+        """The first line of ``episodes.jsonl``: the campaign and its identity (the
+        :data:`IDENTITY` keys, compared when a campaign resumes).
+
+        The identity hashes everything an episode's outcome depends on: the tree file, every
+        file it includes (SHA-256 of each, in the order read), the expanded tree (a canonical
+        dump of the loaded tree, defaults filled in), the fault matrix, the plugins'
+        distributions and versions, and every weights or scene file the tree's plugins load
+        (``weights: shipped...`` and the vision plugin's default resolved to the shipped files,
+        with their metadata files), besides the seeds and the criteria.
+
+        Args:
+            registry: the plugin registry episodes load the tree with (default: the
+                process's, :func:`process_registry`).
+
+        Raises:
+            TreeError: the tree no longer loads.
+            FileRefused: a tree, matrix or weights file is not a regular file or too large.
+        """
+        from .tree.loader import load_tree
+
+        registry = registry if registry is not None else process_registry()
+        spec = load_tree(self.tree, registry)
+        weights = {str(p): _sha256(p, MAX_TENSOR_WEIGHTS_BYTES, "weights file")
+                   for p in _weights_files(spec)}
+        return {
+            "type": "campaign", "format": FORMAT,
+            "tree_sha256": _sha256(self.tree, MAX_TREE_BYTES, "tree file"),
+            "includes_sha256": [_sha256(f, MAX_TREE_BYTES, "included file")
+                                for f in spec.files[1:]],
+            "expanded_tree_sha256": _expanded_sha256(spec),
+            "faults_sha256": (_sha256(self.faults, MAX_TREE_BYTES, "fault matrix")
+                              if self.faults else None),
+            "plugins": {name: f"{info.distribution} {info.version} {info.status}"
+                        for name, info in sorted(registry.plugins.items())},
+            "weights_sha256": sorted(weights.values()),
+            "weights_files": weights,
+            **asdict(self),
+        }
 
 
-def _read_done(path: Path, header: dict[str, Any], seeds: set[int],
-               overwrite: bool) -> list[dict[str, Any]]:
-    """Complete episode lines of a previous run of the same campaign (torn lines dropped)."""
-    if not path.is_file() or overwrite:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(header) + "\n", encoding="utf-8")
-        return []
-    lines = path.read_text(encoding="utf-8").splitlines()
+#: Header keys that must match for a folder's records to resume: key -> what it names in
+#: the refusal's message.
+IDENTITY = {
+    "format": "record format", "tree_sha256": "tree file", "includes_sha256": "included files",
+    "expanded_tree_sha256": "expanded tree", "seed": "first seed",
+    "push_target_m": "push target", "faults_sha256": "fault matrix",
+    "scenario": "fault scenario", "plugins": "plugin versions",
+    "weights_sha256": "weights files",
+}
+#: The parameters, anywhere in a plugin's or a node's parameters, that name a file an
+#: episode loads (hashed into the campaign's identity).
+FILE_PARAMS = ("weights", "scene_file")
+
+
+def _sha256(path: str | Path, limit: int, what: str) -> str:
+    return hashlib.sha256(read_bounded(path, limit, what)).hexdigest()
+
+
+def _expanded_sha256(spec: Any) -> str:
+    """SHA-256 of the loaded tree's canonical JSON, without where it was read from (the file
+    names and locations change with the working folder, the tree does not)."""
+
+    def strip(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: strip(v) for k, v in value.items() if k != "location"}
+        if isinstance(value, list):
+            return [strip(v) for v in value]
+        return value
+
+    tree = {k: v for k, v in spec.to_dict().items() if k != "file"}
+    text = json.dumps(strip(tree), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _weights_files(spec: Any) -> list[Path]:
+    """The existing files that the tree's plugins and nodes load, from their
+    :data:`FILE_PARAMS`: ``shipped`` and ``shipped:VARIANT`` resolved as the slip detectors
+    resolve them (:func:`~bt_assembly.slip.detector.resolve_weights`: every shipped file of
+    that name, the weights and their metadata), the vision detector's ``weights: null`` as
+    its shipped weights, any other path with its metadata files beside it (``NAME.json``,
+    ``NAME.meta.json``). A file that does not exist is left out (the episode reports it)."""
+    from .slip.detector import SHIPPED, shipped_weights_dir
+    from .vision.weights_file import DEFAULT_WEIGHTS, metadata_path
+
+    found: list[Path] = []
+
+    def add(path: Path) -> None:
+        if path.is_file() and path not in found:
+            found.append(path)
+
+    def resolve(key: str, value: Any, name: str | None, kind: str | None) -> None:
+        if key == "weights" and value is None and kind == "block_detectors":
+            value = DEFAULT_WEIGHTS
+        if not isinstance(value, str | Path):
+            return
+        if key == "weights" and isinstance(value, str) and (
+                value == SHIPPED or value.startswith(SHIPPED + ":")):
+            variant = value.partition(":")[2]
+            stem = f"{name}{'_' + variant if variant else ''}"
+            folder = shipped_weights_dir()
+            if folder.is_dir():
+                for path in sorted(folder.iterdir()):
+                    if path.name.split(".")[0] == stem:
+                        add(path)
+            return
+        path = Path(value)
+        add(path)
+        if key == "weights":
+            add(metadata_path(path))
+            add(path.with_name(path.name.split(".")[0] + ".meta.json"))
+
+    def visit(value: Any, name: str | None, kind: str | None) -> None:
+        if isinstance(value, dict):
+            if isinstance(value.get("name"), str):  # an ensemble member: {name, params}
+                name = value["name"]
+            for key, item in value.items():
+                if key in FILE_PARAMS:
+                    resolve(key, item, name, kind)
+                else:
+                    visit(item, name, kind)
+        elif isinstance(value, list | tuple):
+            for item in value:
+                visit(item, name, kind)
+
+    choices = [c for group in spec.plugins.values() for c in group]
+    for choice in [*choices, *([spec.scene] if spec.scene else []), *spec.faults]:
+        visit(choice.params, choice.name, choice.kind)
+    for node in spec.nodes():
+        visit(node.params, node.type, "nodes")
+    return found
+
+
+_SAFETY = ("succeeded", "failed_safe", "failed_unsafe")
+_OUTCOMES = ("SUCCESS", "FAILURE", "TICK_LIMIT", "CRASH")
+
+
+def _matches(value: Any, kind: Any) -> bool:
+    """Whether a JSON value has the type ``kind`` (an :class:`EpisodeResult` annotation)."""
+    origin = typing.get_origin(kind)
+    if origin in (typing.Union, types.UnionType):
+        return any(_matches(value, k) for k in typing.get_args(kind))
+    if origin is list:
+        (item,) = typing.get_args(kind)
+        return isinstance(value, list) and all(_matches(v, item) for v in value)
+    if origin is dict:
+        key, item = typing.get_args(kind)
+        return isinstance(value, dict) and all(_matches(k, key) and _matches(v, item)
+                                               for k, v in value.items())
+    if kind is type(None):
+        return value is None
+    if kind is bool:
+        return isinstance(value, bool)
+    if kind is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    return isinstance(value, kind)
+
+
+def record_problem(entry: Any, first_seed: int = 0) -> str | None:
+    """Why ``entry`` (one parsed line of ``episodes.jsonl``) is not an episode's record, or
+    None when it is one: a JSON object with every :class:`EpisodeResult` field that has no
+    default, no other key, each of its annotated type, a known ``outcome`` and ``safety``,
+    and a seed of the campaign (at least ``first_seed``)."""
+    if not isinstance(entry, dict):
+        return f"not a JSON object ({type(entry).__name__})"
+    hints = _episode_fields()
+    for name in fields(EpisodeResult):
+        if name.name not in entry and name.default is MISSING and \
+                name.default_factory is MISSING:
+            return f"no '{name.name}'"
+    for key, value in entry.items():
+        if key not in hints:
+            return f"unknown key {json.dumps(key)[:60]}"
+        if not _matches(value, hints[key]):
+            return f"'{key}' is not {_type_name(hints[key])}"
+    if entry["seed"] < first_seed:
+        return f"seed {entry['seed']} is before this campaign's first seed {first_seed}"
+    if entry["outcome"] not in _OUTCOMES:
+        return f"unknown outcome {json.dumps(entry['outcome'])[:40]}"
+    if "safety" in entry and entry["safety"] not in _SAFETY:
+        return f"unknown safety {json.dumps(entry['safety'])[:40]}"
+    return None
+
+
+@functools.cache
+def _episode_fields() -> dict[str, Any]:
+    return typing.get_type_hints(EpisodeResult)
+
+
+def _type_name(kind: Any) -> str:
+    return str(kind).replace("typing.", "").replace("<class '", "").replace("'>", "")
+
+
+def _parse_line(raw: bytes) -> tuple[Any, str | None]:
+    """A line of ``episodes.jsonl`` parsed, or why it cannot be (not UTF-8, not JSON, a
+    number too long for Python, nested too deep)."""
     try:
-        old = json.loads(lines[0]) if lines else {}
-    except json.JSONDecodeError:
-        old = {}
-    compared = ("format", "tree_sha256", "seed", "push_target_m", "faults_sha256", "scenario")
-    if any(old.get(k) != header[k] for k in compared):
-        raise UsageError(f"{path}: holds another campaign (tree, seed or criteria differ); "
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None, "not UTF-8 text"
+    try:
+        return json.loads(text), None
+    except RecursionError:
+        return None, "nested too deep"
+    except ValueError as error:  # JSONDecodeError, or an integer of over 4300 digits
+        return None, f"not JSON ({one_line(str(error))[:80]})"
+
+
+def rejected_path(path: Path) -> Path:
+    """Where the unreadable lines of the records file ``path`` are kept."""
+    return path.with_name(REJECTED_FILE)
+
+
+def _read_done(path: Path, header: dict[str, Any], overwrite: bool,
+               warn: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Every record of a previous run of the same campaign in ``path`` (all of them, also
+    those outside this run's seeds), after checking the folder holds the same campaign.
+
+    A line that is not a valid record (torn by a kill, binary, another schema, a second
+    record of a seed) is moved to :func:`rejected_path` with its line number, the reason and
+    its exact bytes (base64), with one warning line; its seed runs again. The file is then
+    rewritten atomically (:func:`~bt_assembly.records.atomic_write`) without those lines and
+    with this run's header; the records kept are copied byte for byte.
+
+    Raises:
+        UsageError: ``path`` holds another campaign (the message names what differs), or it
+            cannot be read (not a regular file, larger than
+            :data:`~bt_assembly.files.MAX_CAMPAIGN_RECORDS_BYTES`).
+    """
+    fresh = not path.exists() or overwrite
+    data = b"" if fresh else read_bounded(path, MAX_CAMPAIGN_RECORDS_BYTES, "campaign records")
+    if not data.strip():  # new, emptied by --overwrite, or empty: nothing to keep
+        atomic_write(path, json.dumps(header) + "\n")
+        return []
+    lines = data.split(b"\n")
+    old, _ = _parse_line(lines[0])
+    if not isinstance(old, dict):
+        raise UsageError(f"{path}: holds another campaign (its first line is not a campaign "
+                         f"header); use another --out or --overwrite")
+    differ = [label for key, label in IDENTITY.items() if old.get(key) != header[key]]
+    if differ:
+        raise UsageError(f"{path}: holds another campaign ({', '.join(differ)} differ); "
                          f"use another --out or --overwrite")
-    done: dict[int, dict[str, Any]] = {}
-    for line in lines[1:]:
-        try:
-            entry = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line torn by an interruption: that episode runs again
-        if isinstance(entry, dict) and entry.get("seed") in seeds:
-            done.setdefault(int(entry["seed"]), entry)
-    # rewrite without torn or duplicate lines, so the file stays one line per episode
-    path.write_text("".join(json.dumps(x) + "\n" for x in [header, *done.values()]),
-                    encoding="utf-8")
-    return list(done.values())
+    kept: list[bytes] = []
+    done: dict[int, tuple[int, dict[str, Any]]] = {}
+    rejected: list[tuple[int, bytes, str]] = []
+    for number, raw in enumerate(lines[1:], start=2):
+        if not raw.strip():
+            continue  # the end of the file, or a blank line: nothing to keep
+        entry, problem = _parse_line(raw)
+        if problem is None:
+            problem = record_problem(entry, header["seed"])
+        if problem is None and entry["seed"] in done:
+            problem = f"a second record of seed {entry['seed']} (line {done[entry['seed']][0]} " \
+                      f"is kept)"
+        if problem is not None:
+            rejected.append((number, raw, problem))
+            continue
+        done[entry["seed"]] = (number, entry)
+        kept.append(raw)
+    if rejected:
+        quarantine = rejected_path(path)
+        append_lines(quarantine, (json.dumps({
+            "file": path.name, "line": number, "reason": problem,
+            "bytes_base64": base64.b64encode(raw).decode("ascii")}) for number, raw, problem
+            in rejected))
+        number, _, problem = rejected[0]
+        more = f" and {len(rejected) - 1} more" if len(rejected) > 1 else ""
+        warn(one_line(f"{path}:{number}: unreadable record ({problem}){more}, moved to "
+                      f"{quarantine}; its seed runs again"))
+    covered = max((seed for seed in done), default=header["seed"]) - header["seed"] + 1
+    header = {**header, "episodes": max(header["episodes"], covered)}
+    rewritten = b"".join(x + b"\n" for x in [json.dumps(header).encode("utf-8"), *kept])
+    if rewritten != data:
+        atomic_write(path, rewritten)
+    return [entry for _, entry in done.values()]
+
+
+#: Memory one local worker takes at its peak, in bytes: the peak resident set of one episode
+#: of trees/assembly.yaml (YOLO vision, two LSTMs, MuJoCo) in a fresh process was 1072 MiB
+#: (trees/assembly_oracle.yaml: 954 MiB; ``resource.getrusage`` ``ru_maxrss``, Python 3.11,
+#: torch CPU, measured on the 2-core development machine), rounded up.
+WORKER_MEMORY_BYTES = 1152 * MIB
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def available_memory() -> int | None:
+    """``MemAvailable`` of ``/proc/meminfo`` in bytes (None where there is none)."""
+    try:
+        text = read_bounded("/proc/meminfo", MIB, "meminfo").decode("ascii", "replace")
+    except UsageError:
+        return None
+    for line in text.splitlines():
+        name, _, value = line.partition(":")
+        if name == "MemAvailable" and value.split() and value.split()[0].isdigit():
+            return int(value.split()[0]) * 1024
+    return None
+
+
+def local_workers(requested: int, warn: Callable[[str], None] | None = None) -> int:
+    """The number of local worker processes for ``--workers requested`` (0: one per core).
+
+    More workers than :func:`usable_cores` is refused (each worker is a whole simulation,
+    more of them only share the cores and multiply the memory); the count is then capped,
+    with one warning line, at what the available memory holds at
+    :data:`WORKER_MEMORY_BYTES` a worker (at least one).
+
+    Raises:
+        UsageError: ``requested`` exceeds the usable cores.
+    """
+    cores = usable_cores()
+    if requested > cores:
+        raise UsageError(f"--workers {requested}: more workers than the {cores} cores this "
+                         f"process may use; use at most {cores} (0: one per core)")
+    workers = requested or cores
+    memory = available_memory()
+    if memory is not None:
+        fit = max(1, memory // WORKER_MEMORY_BYTES)
+        if workers > fit:
+            if warn is not None:
+                warn(f"--workers {requested}: {memory / 2**30:.1f} GiB of memory available "
+                     f"holds {fit} worker{'s' * (fit > 1)} at about "
+                     f"{WORKER_MEMORY_BYTES / 2**30:.1f} GiB each; running {fit}")
+            workers = fit
+    return workers
+
+
+def _warn(message: str) -> None:
+    print(f"bt-assembly: warning: {message}", file=sys.stderr)
 
 
 def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
                  engine: str = "local", address: str | None = None, overwrite: bool = False,
                  plugins: str | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+                 progress: Callable[[int, int], None] | None = None,
+                 warn: Callable[[str], None] = _warn) -> dict[str, Any]:
     """Run (or finish) a campaign into ``out_dir`` and return its summary.
+
+    Before the first episode: ``out_dir`` is created and proven writable, the worker count
+    checked (:func:`local_workers`), the folder locked (:class:`~bt_assembly.records.FolderLock`:
+    a second campaign there is refused at once), and the previous records read
+    (:func:`_read_done`: the same campaign's identity, unreadable lines quarantined).
+
+    The summary covers this run's seeds; records of seeds after them (a campaign run before
+    with more episodes) stay in ``episodes.jsonl`` and are counted in the summary's
+    ``kept_outside`` (``records``, ``first_seed``, ``last_seed``; null when none).
 
     Args:
         campaign: tree, seeds and criteria.
         out_dir: folder of ``episodes.jsonl`` and ``summary.json``.
-        workers: local processes (``engine="local"``).
+        workers: local processes (``engine="local"``; 0: one per core).
         engine: ``local`` (processes on this machine) or ``ray`` (a Ray cluster).
         address: the Ray cluster's address (``engine="ray"``; None starts a local one).
-        overwrite: start again even if ``out_dir`` holds another campaign.
+        overwrite: start again even if ``out_dir`` holds another campaign (its records are
+            deleted).
         plugins: restrict plugin loading, as ``--plugins``.
         progress: ``progress(done, total)`` after each episode.
+        warn: called with each one-line warning (quarantined records, fewer workers).
+
+    Raises:
+        UsageError: for an unwritable folder, too many workers, a folder locked by another
+            campaign or holding another campaign, an unknown engine.
     """
-    out = Path(out_dir)
+    if engine not in ("local", "ray"):
+        raise UsageError(f"unknown engine {engine!r}; known: local, ray")
+    out = check_folder_writable(out_dir)
+    if engine == "local":
+        workers = local_workers(workers, warn)
+    header = campaign.header(process_registry(plugins))
+    with FolderLock(out):
+        return _run_locked(campaign, out, header, workers, engine, address, overwrite, plugins,
+                           progress, warn)
+
+
+def _run_locked(campaign: Campaign, out: Path, header: dict[str, Any], workers: int,
+                engine: str, address: str | None, overwrite: bool, plugins: str | None,
+                progress: Callable[[int, int], None] | None,
+                warn: Callable[[str], None]) -> dict[str, Any]:
+    """:func:`run_campaign` once the folder is locked: read, run what is missing, summarize."""
     path = out / EPISODES_FILE
-    header = campaign.header()
-    episodes = _read_done(path, header, set(campaign.seeds), overwrite)
+    records = _read_done(path, header, overwrite, warn)
+    seeds = set(campaign.seeds)
+    episodes = [e for e in records if e["seed"] in seeds]
+    outside = sorted(e["seed"] for e in records if e["seed"] not in seeds)
     todo = [s for s in campaign.seeds if s not in {e["seed"] for e in episodes}]
     total = len(campaign.seeds)
     if progress:
         progress(len(episodes), total)
 
     def finish(result: dict[str, Any]) -> None:
-        with path.open("a", encoding="utf-8") as stream:
-            stream.write(json.dumps(result) + "\n")
-            stream.flush()
-            os.fsync(stream.fileno())
+        append_lines(path, [json.dumps(result)])
         episodes.append(result)
         if progress:
             progress(len(episodes), total)
@@ -572,13 +931,13 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
                if campaign.faults else None}
     if engine == "ray":
         _run_ray(campaign.tree, todo, options, address, finish)
-    elif engine == "local":
-        _run_local(campaign.tree, todo, options, workers, finish)
     else:
-        raise UsageError(f"unknown engine {engine!r}; known: local, ray")
+        _run_local(campaign.tree, todo, options, workers, finish)
     episodes.sort(key=lambda e: e["seed"])
-    summary = {"campaign": header, **summarize(episodes)}
-    (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    kept = ({"records": len(outside), "first_seed": outside[0], "last_seed": outside[-1]}
+            if outside else None)
+    summary = {"campaign": header, **summarize(episodes), "kept_outside": kept}
+    atomic_write(out / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
     return summary
 
 

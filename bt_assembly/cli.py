@@ -203,9 +203,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.faults:
         return _eval_faults(args, tree, registry, spec)
     campaign = Campaign(str(tree), args.seed, args.episodes, args.push_target_m)
-    out = output_folder(args.out or f"runs/eval-{Path(tree).stem}-s{args.seed}-n{args.episodes}")
+    out, workers = _campaign_outputs(
+        args, f"runs/eval-{Path(tree).stem}-s{args.seed}-n{args.episodes}")
     progress = None if args.quiet else ProgressBar(unit="episodes")
-    summary = run_campaign(campaign, out, workers=args.workers or (os.cpu_count() or 1),
+    summary = run_campaign(campaign, out, workers=workers,
                            engine=args.engine, address=args.address,
                            overwrite=args.overwrite, plugins=args.plugins, progress=progress)
     low, high = summary["success_ci95"]
@@ -216,10 +217,29 @@ def cmd_eval(args: argparse.Namespace) -> int:
           f"{summary['mean_grip_n']} N")
     for reason, count in summary["failures"].items():
         print(f"  {count} x {reason}")
+    kept = summary["kept_outside"]
+    if kept:
+        print(f"  {out}/episodes.jsonl also keeps {kept['records']} records of seeds "
+              f"{kept['first_seed']}-{kept['last_seed']} from a longer run (not in this summary)")
     print(f"episodes: {out}/episodes.jsonl, summary: {out}/summary.json")
     if args.json:
         write_text(args.json, json.dumps(summary, indent=1) + "\n")
     return 0
+
+
+def _campaign_outputs(args: argparse.Namespace, default_out: str) -> tuple[Path, int]:
+    """Check what a campaign needs before its first episode, so that none fails after hours
+    of work: the worker count (more than the usable cores is refused, fewer when memory is
+    short: :func:`bt_assembly.campaign.local_workers`), ``--json`` writable (its folder takes
+    a file), and the ``--out`` folder created and writable. Returns the folder and the
+    workers."""
+    from .campaign import _warn, local_workers
+    from .records import check_file_writable, check_folder_writable
+
+    workers = local_workers(args.workers, _warn) if args.engine == "local" else args.workers
+    if args.json:
+        check_file_writable(args.json)
+    return check_folder_writable(args.out or default_out), workers
 
 
 def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec: Any) -> int:
@@ -228,8 +248,8 @@ def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec:
     from .slip.datasets import ProgressBar
 
     matrix = load_fault_matrix(args.faults, registry, spec)  # fails before any work
-    out = output_folder(args.out or f"runs/faults-{Path(tree).stem}-s{args.seed}-"
-                        f"n{args.episodes}")
+    out, workers = _campaign_outputs(args, f"runs/faults-{Path(tree).stem}-s{args.seed}-"
+                                     f"n{args.episodes}")
 
     def progress(scenario: str):
         if args.quiet:
@@ -240,7 +260,7 @@ def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec:
     report = run_fault_campaign(
         tree, matrix, out, seed=args.seed, episodes=args.episodes,
         push_target_m=args.push_target_m, plugins=args.plugins, progress=progress,
-        workers=args.workers or (os.cpu_count() or 1), engine=args.engine,
+        workers=workers, engine=args.engine,
         address=args.address, overwrite=args.overwrite)
     print(markdown_table(report), end="")
     totals = report["totals"]
@@ -646,7 +666,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=non_negative_int, default=0, metavar="S",
                    help="first episode's seed (episodes use S, S+1, ...)")
     p.add_argument("--workers", type=non_negative_int, default=0, metavar="K",
-                   help="local processes (default: every core)")
+                   help="local processes (default 0: one per usable core); more than the "
+                   "usable cores is refused, and fewer run, with a warning, when the "
+                   "available memory holds fewer (about 1.1 GiB each)")
     p.add_argument("--engine", choices=["local", "ray"], default="local")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (--engine ray)")
     p.add_argument("--push-target-m", type=positive_float, default=0.04, metavar="M",
@@ -654,8 +676,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--faults", metavar="MATRIX",
                    help="a fault matrix: run every scenario on the same seeds and report "
                    "succeeded / failed safe / failed unsafe (trees/faults/matrix.yaml)")
-    p.add_argument("--out", metavar="DIR", help="campaign folder (resumable)")
-    p.add_argument("--overwrite", action="store_true", help="start the campaign again")
+    p.add_argument("--out", metavar="DIR", help="campaign folder (resumable; locked while a "
+                   "campaign runs in it; records are never deleted)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="start the campaign again (deletes the folder's records)")
     p.add_argument("--json", metavar="FILE", help="also write the summary here")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_eval)

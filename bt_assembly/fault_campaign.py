@@ -14,6 +14,11 @@ scenario's faults injected (:func:`bt_assembly.campaign.run_campaign`, resumable
   (``zero_unsafe``: no unsafe failure anywhere; ``designed_for_95``: every scenario marked
   ``designed_for`` succeeded in at least 95 % of its episodes);
 - ``DIR/faults.md``: the same as a Markdown table.
+
+Both are written atomically; ``DIR`` is created and proven writable before the first episode
+and locked (``DIR/campaign.lock``) while the fault campaign runs, so a second one into the same
+folder is refused at once; each scenario's folder has the protections of
+:func:`~bt_assembly.campaign.run_campaign` (its own lock, identity, quarantine).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from typing import Any
 
 from .campaign import Campaign, process_registry, run_campaign
 from .faults.matrix import FaultMatrix, load_fault_matrix
+from .records import FolderLock, atomic_write, check_folder_writable
 from .tree.loader import load_tree
 
 SUMMARY_FILE = "faults_summary.json"
@@ -50,11 +56,22 @@ def run_fault_campaign(tree: str | Path, matrix: str | Path | FaultMatrix,
 
     Raises:
         TreeError: for a broken tree or matrix (located diagnostics).
+        UsageError: ``out_dir`` is not writable, or another campaign runs in it (and as
+            :func:`~bt_assembly.campaign.run_campaign`).
     """
     if not isinstance(matrix, FaultMatrix):
         registry = process_registry(plugins)
         matrix = load_fault_matrix(matrix, registry, load_tree(tree, registry))
-    out = Path(out_dir)
+    out = check_folder_writable(out_dir)
+    with FolderLock(out):
+        return _run_scenarios(tree, matrix, out, seed, episodes, push_target_m, plugins,
+                              progress, engine)
+
+
+def _run_scenarios(tree: str | Path, matrix: FaultMatrix, out: Path, seed: int, episodes: int,
+                   push_target_m: float, plugins: str | None,
+                   progress: Callable[[str], Callable[[int, int], None] | None] | None,
+                   engine: dict[str, Any]) -> dict[str, Any]:
     rows: dict[str, dict[str, Any]] = {}
     limit = None
     for name, scenario in matrix.scenarios.items():
@@ -91,9 +108,8 @@ def run_fault_campaign(tree: str | Path, matrix: str | Path | FaultMatrix,
                                    for r in rows.values() if r["designed_for"]),
         },
     }
-    out.mkdir(parents=True, exist_ok=True)
-    (out / SUMMARY_FILE).write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-    (out / TABLE_FILE).write_text(markdown_table(report), encoding="utf-8")
+    atomic_write(out / SUMMARY_FILE, json.dumps(report, indent=1) + "\n")
+    atomic_write(out / TABLE_FILE, markdown_table(report))
     return report
 
 

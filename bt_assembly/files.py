@@ -31,6 +31,9 @@ MAX_JSON_WEIGHTS_BYTES = 16 * MIB
 MAX_TENSOR_WEIGHTS_BYTES = 256 * MIB
 #: The largest run log ``replay`` reads.
 MAX_RUN_LOG_BYTES = 1024 * MIB
+#: The largest campaign records file (``episodes.jsonl``) a resumed campaign reads: an
+#: episode's record is about 700 bytes, so this holds over a million episodes.
+MAX_CAMPAIGN_RECORDS_BYTES = 1024 * MIB
 
 
 class FileRefused(UsageError):
