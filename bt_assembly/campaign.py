@@ -763,6 +763,10 @@ def _read_done(path: Path, header: dict[str, Any], overwrite: bool,
     if not isinstance(old, dict):
         raise UsageError(f"{path}: holds another campaign (its first line is not a campaign "
                          f"header); use another --out or --overwrite")
+    if old.get("format") != header["format"]:
+        raise UsageError(f"{path}: holds another campaign (records format "
+                         f"{json.dumps(old.get('format'))[:60]}; this version writes "
+                         f"{FORMAT}); use another --out or --overwrite")
     differ = [label for key, label in IDENTITY.items() if old.get(key) != header[key]]
     if differ:
         raise UsageError(f"{path}: holds another campaign ({', '.join(differ)} differ); "

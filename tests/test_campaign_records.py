@@ -310,6 +310,16 @@ def test_a_changed_included_file_is_another_campaign(tmp_path):
         run_campaign(Campaign(str(main), seed=0, episodes=1), out)
 
 
+def test_a_folder_of_the_first_records_format_is_refused(tree, tmp_path):
+    out = tmp_path / "campaign"
+    out.mkdir()
+    (out / EPISODES_FILE).write_text(json.dumps({"type": "campaign",
+                                                 "format": "bt-assembly-campaign/1"}) + "\n")
+    with pytest.raises(UsageError, match=r'another campaign \(records format '
+                       r'"bt-assembly-campaign/1"; this version writes bt-assembly-campaign/2\)'):
+        run_campaign(Campaign(str(tree), seed=0, episodes=1), out)
+
+
 WEIGHTS_TREE = SHORT_TREE.replace("root:", "plugins:\n  slip_detector: {name: heuristic, params: "
                                   "{weights: WEIGHTS}}\nroot:")
 
@@ -408,7 +418,7 @@ def test_an_unwritable_out_folder_is_a_clean_error(tree, tmp_path, ran):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux's")
 def test_eval_into_an_existing_unwritable_folder_is_a_clean_error(tree, capsys):
     run = eval_main(capsys, str(tree), "--episodes", "1", "--workers", "1", "--out", "/proc",
-              "--quiet")
+                    "--quiet")
     assert run.returncode == 2
     assert run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
     assert "/proc: cannot write: cannot create a file in '/proc'" in run.stderr
@@ -420,7 +430,7 @@ def test_an_unwritable_json_output_stops_before_any_episode(tree, tmp_path, targ
     (tmp_path / "folder").mkdir()
     out = tmp_path / "campaign"
     run = eval_main(capsys, str(tree), "--episodes", "1", "--workers", "1", "--out", str(out),
-              "--json", str(tmp_path / target), "--quiet")
+                    "--json", str(tmp_path / target), "--quiet")
     assert run.returncode == 2
     assert run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
     assert f"{tmp_path / target}: cannot write" in run.stderr
@@ -430,9 +440,14 @@ def test_an_unwritable_json_output_stops_before_any_episode(tree, tmp_path, targ
 def test_eval_reports_the_records_kept_outside_its_seeds(tree, tmp_path, capsys):
     out = tmp_path / "campaign"
     run_campaign(Campaign(str(tree), seed=0, episodes=3), out)
+    with (out / EPISODES_FILE).open("ab") as stream:
+        stream.write(b"\xff\xfe garbage\n")
     run = eval_main(capsys, str(tree), "--episodes", "1", "--workers", "1", "--out", str(out),
-              "--quiet", "--json", str(tmp_path / "summary.json"))
+                    "--quiet", "--json", str(tmp_path / "summary.json"))
     assert run.returncode == 0, run.stderr
+    assert run.stderr.startswith(f"bt-assembly: warning: {out / EPISODES_FILE}:5: unreadable "
+                                 f"record (not UTF-8 text), moved to ")
+    assert run.stderr.count("\n") == 1
     assert "episodes.jsonl also keeps 2 records of seeds 1-2" in run.stdout
     assert len(records(out)) == 3
     assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 1
