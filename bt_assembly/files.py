@@ -23,8 +23,10 @@ from .errors import UsageError, one_line
 
 MIB = 1024 * 1024
 
-#: The largest tree file or included file read (also the tree loader's own bound).
-MAX_TREE_BYTES = 2 * MIB
+#: The largest tree file or included file read (also the tree loader's own bound, in
+#: characters: PyYAML composes about 100 kB/s of dense values, so this bounds the time a hostile
+#: file takes to about 10 s; a 200-node tree is about 10 kB).
+MAX_TREE_BYTES = 1_000_000
 #: The largest JSON weights file (heuristic, SVM) or metadata file read.
 MAX_JSON_WEIGHTS_BYTES = 16 * MIB
 #: The largest tensor or array weights file read (neural detectors, random forest, vision).

@@ -28,10 +28,11 @@ from py_trees.common import Status
 
 from . import __version__
 from .context import RunContext, SimClock
-from .errors import PluginError
+from .errors import PluginError, UsageError
 from .plugins import Registry
 from .runlog import FORMAT, json_safe
 from .tree.builder import BuiltTree, Substitution, build_tree
+from .tree.params import MAX_TICK_PERIOD_S, MIN_TICK_PERIOD_S
 from .tree.spec import PluginChoice, TreeSpec
 
 logger = logging.getLogger("bt_assembly.runner")
@@ -109,6 +110,12 @@ class Runner:
         observers: Iterable[Any] = (),
         record_blackboard: bool = True,
     ):
+        period = spec.tick_period_s
+        if (isinstance(period, bool) or not isinstance(period, int | float)
+                or not MIN_TICK_PERIOD_S <= period <= MAX_TICK_PERIOD_S):
+            # the loader refuses such a tree file; a TreeSpec built in code is checked here
+            raise UsageError(f"tree '{spec.name}': tick_period_s must be from "
+                             f"{MIN_TICK_PERIOD_S:g} to {MAX_TICK_PERIOD_S:g} s, got {period!r}")
         self.spec = spec
         self.registry = registry
         self.seed = seed

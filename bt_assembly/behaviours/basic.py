@@ -9,7 +9,7 @@ from typing import Any
 from py_trees.common import Status
 
 from ..behaviour import Behaviour
-from ..tree.params import Param
+from ..tree.params import MAX_DURATION_S, Param
 
 logger = logging.getLogger("bt_assembly.tree")
 
@@ -51,7 +51,8 @@ class Wait(Behaviour):
 
     PARAMS = (
         Param("ticks", "int", "Ticks to wait.", default=None, minimum=0),
-        Param("seconds", "float", "Simulated seconds to wait.", default=None, minimum=0.0),
+        Param("seconds", "float", "Simulated seconds to wait.", default=None, minimum=0.0,
+              maximum=MAX_DURATION_S),
     )
 
     @staticmethod

@@ -15,7 +15,7 @@ from py_trees.common import Status
 
 from ..context import SimClock
 from ..tree.catalogue import BuildRequest, NodeKind, NodeType
-from ..tree.params import Param
+from ..tree.params import MAX_DURATION_S, Param
 
 _CHILD = Param("child", "node", "The decorated child node.")
 
@@ -104,7 +104,7 @@ TIMEOUT = _with(
     lambda r: SimulatedTimeout(name=r.name, child=r.children[0],
                                duration_s=r.params["seconds"], clock=r.context.clock),
     (Param("seconds", "float", "Simulated seconds the child may stay RUNNING.", minimum=0.0,
-           blackboard=False),),
+           maximum=MAX_DURATION_S, blackboard=False),),
     """Fail a child that runs too long, in simulated time.
 
     - FAILURE (and the child is stopped) when the child is still RUNNING ``seconds`` after it

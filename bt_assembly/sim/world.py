@@ -60,6 +60,11 @@ CAMERA_ALIASES = {"wrist": "wrist_cam"}
 PADS = ("left_pad", "right_pad")
 LOAD_CELL_PERIOD_S = 0.004  # 250 Hz, the paper's acquisition rate
 MAGNET_PERIOD_S = 0.004
+#: The hard ceiling of the grip force, per jaw (N), for the paper's brittle in-situ materials:
+#: ``max_grip_force_n`` defaults to it and a tree's scene parameters may only lower it (a
+#: larger value is a validation error at its line). The jaws' hardware could squeeze 25 N
+#: (``scenes/xarm7.xml``'s tendon range).
+GRIP_FORCE_CEILING_N = 20.0
 #: How many 20 Hz load-cell samples :meth:`AssemblyWorld.load_cell_history` keeps (10 s).
 HISTORY_SAMPLES = 200
 
@@ -150,8 +155,9 @@ class AssemblyWorld:
         Param("magnet_strength_n", "float", "Tensile strength of a latch.", default=15.0,
               minimum=0.1, maximum=1000.0, blackboard=False),
         Param("max_grip_force_n", "float", "Most the jaws may squeeze, per jaw (N): the "
-              "servo's closing force limit.", default=20.0, minimum=0.5, maximum=25.0,
-              blackboard=False),
+              "servo's closing force limit; a tree may lower it, never raise it past the "
+              "scene's 20 N ceiling.", default=GRIP_FORCE_CEILING_N, minimum=0.5,
+              maximum=GRIP_FORCE_CEILING_N, blackboard=False),
         Param("scene_file", "str", "Another MJCF file with the same names.", default=None,
               blackboard=False),
     )

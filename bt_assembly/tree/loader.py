@@ -23,21 +23,41 @@ Tree file format (version 1)::
           - log: {message: "grip {grip_mm} mm"}
           - subtree: recover
           - include: {file: other.yaml, subtree: NAME}
+
+Files are untrusted input. The tree file and every included file are read as regular files
+only, at most :data:`~bt_assembly.files.MAX_TREE_BYTES` (``/dev/zero``, a FIFO or a folder is a
+one-line diagnostic at 1:1, never a hang). An include must resolve, symlinks followed, inside
+the folder of the tree file being loaded (or below it) or inside the built-in trees folder,
+unless the user sets :data:`INCLUDE_ANYWHERE_ENV` (or passes ``include_anywhere=True``): a tree
+cannot make bt-assembly read, and quote in its messages, any file its user can read. A
+file that is not a tree document (not a YAML mapping with at least one of
+:data:`TOP_LEVEL_KEYS`) is reported as such without quoting any of its keys or lines.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import Diagnostic, TreeError, UsageError, available, did_you_mean
+from ..files import MAX_TREE_BYTES, FileRefused, read_bounded
 from ..plugins import ROLES, Registry
+from ..resources import trees_dir
 from .catalogue import NodeKind, NodeType
-from .params import KEY_PATTERN, Param, parse_reference, template_keys, type_name
+from .params import (
+    KEY_PATTERN,
+    MAX_TICK_PERIOD_S,
+    MIN_TICK_PERIOD_S,
+    Param,
+    parse_reference,
+    template_keys,
+    type_name,
+)
 from .spec import Location, NodeSpec, PluginChoice, TreeSpec
-from .yaml_source import MAX_BYTES, YamlDocument, parse_yaml
 from .yaml_source import Path as YamlPath
+from .yaml_source import YamlDocument, parse_yaml
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = (
@@ -50,6 +70,10 @@ MAX_TREE_DEPTH = 150
 MAX_TREE_NODES = 20_000
 #: Loader directives: node-like entries expanded at load time, not node types.
 DIRECTIVES = ("subtree", "include")
+#: Set to 1 (or ``true``/``yes``) to let includes reach files outside the tree's folder and the
+#: built-in trees: an environment variable, not an option, so that one setting reaches every
+#: command that loads trees and the campaign's worker processes, which load the tree again.
+INCLUDE_ANYWHERE_ENV = "BT_ASSEMBLY_INCLUDE_ANYWHERE"
 
 
 @dataclass
@@ -83,6 +107,8 @@ class _Loader:
     include_stack: list[Path] = field(default_factory=list)
     subtree_stack: list[tuple[str, str]] = field(default_factory=list)
     scopes: dict[Path, _Scope] = field(default_factory=dict)
+    #: the folders an include may resolve into; None: anywhere
+    include_roots: tuple[Path, ...] | None = None
     depth: int = 0
     count: int = 0
 
@@ -104,12 +130,19 @@ class _Loader:
             self.diagnostics.extend(error.diagnostics)
             return None
         self.files.append(file)
-        self.diagnostics.extend(document.problems)
         data = document.data
+        # a file that is no tree document (/etc/shadow parses as a mapping of its lines) is
+        # reported without its keys, values or the reader's problems, which would quote them
         if not isinstance(data, dict):
-            self.error(document, (), f"a tree file is a mapping with {', '.join(TOP_LEVEL_KEYS)}"
-                       f"; got {type_name(data)}")
+            self.error(document, (), f"not a bt-assembly tree file: a tree file is a mapping "
+                       f"with {', '.join(TOP_LEVEL_KEYS)}; got {type_name(data)}")
             return None
+        if not any(key in TOP_LEVEL_KEYS for key in data):
+            self.diagnostics.append(Diagnostic(file, 1, 1, (
+                f"not a bt-assembly tree file: a tree file is a mapping with "
+                f"{', '.join(TOP_LEVEL_KEYS)}; none of its {len(data)} keys is one of them")))
+            return None
+        self.diagnostics.extend(document.problems)
         for key in data:
             if key not in TOP_LEVEL_KEYS:
                 self.error(document, (key,), f"unknown top-level key '{key}'"
@@ -170,7 +203,18 @@ class _Loader:
         if "\0" in params["file"]:
             self.error(document, path, "include file name contains a NUL character")
             return None
-        target = (scope.directory / params["file"]).resolve()
+        try:
+            target = (scope.directory / params["file"]).resolve()
+        except (OSError, RuntimeError) as error:  # RuntimeError: a symlink loop (3.11)
+            self.error(document, path, f"cannot include '{params['file']}': "
+                       f"{getattr(error, 'strerror', None) or error}")
+            return None
+        if not self.may_include(target):
+            roots = " or ".join(f"'{root}'" for root in self.include_roots or ())
+            self.error(document, path, f"cannot include '{params['file']}': it is outside "
+                       f"{roots} (the tree's folder and the built-in trees); set "
+                       f"{INCLUDE_ANYWHERE_ENV}=1 to allow it")
+            return None
         if target in self.include_stack:
             chain = " -> ".join(p.name for p in [*self.include_stack, target])
             self.error(document, path, f"include cycle: {chain}")
@@ -206,27 +250,19 @@ class _Loader:
         else:
             self.error(document, path, f"'name' expects a non-empty str, got {type_name(name)}")
 
+    def may_include(self, target: Path) -> bool:
+        """Whether ``target`` (resolved) lies inside one of the include roots."""
+        if self.include_roots is None:
+            return True
+        return any(target.is_relative_to(root) for root in self.include_roots)
+
     def read_include(self, document: YamlDocument, path: YamlPath, shown: str,
                      target: Path) -> str | None:
-        """The text of an included file: a regular file, UTF-8, at most MAX_BYTES."""
+        """The text of an included file, read as the tree file is (:func:`_read_tree_text`)."""
         try:
-            if not target.is_file():
-                missing = not target.exists()
-                reason = "No such file or directory" if missing else "not a regular file"
-                self.error(document, path, f"cannot include '{shown}': {reason}")
-                return None
-            with target.open("rb") as handle:
-                raw = handle.read(MAX_BYTES + 1)
-        except OSError as error:
-            self.error(document, path, f"cannot include '{shown}': {error.strerror or error}")
-            return None
-        if len(raw) > MAX_BYTES:
-            self.error(document, path, f"cannot include '{shown}': larger than {MAX_BYTES} bytes")
-            return None
-        try:
-            return raw.decode("utf-8")
-        except UnicodeDecodeError:
-            self.error(document, path, f"cannot include '{shown}': not UTF-8 text")
+            return _read_tree_text(target, "include")
+        except FileRefused as error:
+            self.error(document, path, f"cannot include '{shown}': {error.reason}")
             return None
 
     # -- nodes ---------------------------------------------------------------------------
@@ -566,12 +602,15 @@ class _Loader:
         return self.choice(document, "scene", "scenes", raw, ("scene",))
 
     def period(self, document: YamlDocument, raw: Any) -> float:
+        """The tick period, from :data:`MIN_TICK_PERIOD_S` to :data:`MAX_TICK_PERIOD_S` (see
+        there why)."""
         if raw is None:
             return 0.05
-        if (isinstance(raw, bool) or not isinstance(raw, int | float) or not 0 < raw < 3600
-                or raw != raw):
+        if (isinstance(raw, bool) or not isinstance(raw, int | float)
+                or not MIN_TICK_PERIOD_S <= raw <= MAX_TICK_PERIOD_S):  # NaN fails too
             self.error(document, ("tick_period_s",), f"'tick_period_s' expects a positive float "
-                       f"below 3600 s, got {repr(raw)[:40]}")
+                       f"from {MIN_TICK_PERIOD_S:g} to {MAX_TICK_PERIOD_S:g} s, got "
+                       f"{repr(raw)[:40]}")
             return 0.05
         return float(raw)
 
@@ -600,21 +639,56 @@ def _display(path: Path) -> str:
         return str(path)
 
 
+def _read_tree_text(path: Path, what: str) -> str:
+    """The UTF-8 text of a tree file or an included file: a regular file (checked on the open
+    descriptor, opened without blocking) of at most :data:`MAX_TREE_BYTES`.
+
+    Raises:
+        FileRefused: with a one-line ``reason`` (no such file, not a regular file, too large,
+            not UTF-8 text).
+    """
+    data = read_bounded(path, MAX_TREE_BYTES, what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise FileRefused(path, "not UTF-8 text", what) from None
+
+
+def include_anywhere_from_env() -> bool:
+    """Whether :data:`INCLUDE_ANYWHERE_ENV` asks for includes outside the tree's folder."""
+    return os.environ.get(INCLUDE_ANYWHERE_ENV, "").strip().lower() in ("1", "true", "yes")
+
+
+def _include_roots(base: Path, include_anywhere: bool | None) -> tuple[Path, ...] | None:
+    """The folders includes may resolve into: the tree's own (``base``) and the built-in
+    trees; None (anywhere) when ``include_anywhere``, or when it is None and the environment
+    says so."""
+    if include_anywhere is None:
+        include_anywhere = include_anywhere_from_env()
+    if include_anywhere:
+        return None
+    return tuple(dict.fromkeys((base.resolve(), trees_dir().resolve())))
+
+
 def load_tree_text(text: str, registry: Registry, *, file: str = "<string>",
-                   directory: str | Path | None = None) -> TreeSpec:
+                   directory: str | Path | None = None,
+                   include_anywhere: bool | None = None) -> TreeSpec:
     """Validate tree-file text and return the expanded :class:`TreeSpec`.
 
     Args:
         text: the YAML source.
         registry: the loaded plugins (node types, plugin names).
         file: the name used in messages.
-        directory: where relative ``include`` paths start (default: the current directory).
+        directory: where relative ``include`` paths start (default: the current directory);
+            includes must resolve inside it or the built-in trees folder.
+        include_anywhere: let includes resolve anywhere; None: as
+            :data:`INCLUDE_ANYWHERE_ENV` says (default: no).
 
     Raises:
         TreeError: with every problem found.
     """
-    loader = _Loader(registry)
     base = Path(directory) if directory is not None else Path.cwd()
+    loader = _Loader(registry, include_roots=_include_roots(base, include_anywhere))
     scope = loader.load_file(text, file, base, main=True)
     if scope is None:
         raise TreeError(loader.diagnostics)
@@ -652,22 +726,29 @@ def load_tree_text(text: str, registry: Registry, *, file: str = "<string>",
     )
 
 
-def load_tree(path: str | Path, registry: Registry) -> TreeSpec:
-    """Read and validate the tree file at ``path``.
+def load_tree(path: str | Path, registry: Registry, *,
+              include_anywhere: bool | None = None) -> TreeSpec:
+    """Read and validate the tree file at ``path`` (a regular file of at most
+    :data:`MAX_TREE_BYTES`; its includes confined as :func:`load_tree_text` says).
 
     Raises:
-        TreeError: with every problem found, including an unreadable file.
+        TreeError: with every problem found, including an unreadable file (missing, not a
+            regular file, too large, not UTF-8: a diagnostic at 1:1).
     """
     path = Path(path)
     shown = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise TreeError([Diagnostic(shown, 1, 1, f"cannot read tree file: "
-                                    f"{error.strerror or error}")]) from None
-    except UnicodeDecodeError:
-        raise TreeError([Diagnostic(shown, 1, 1, "tree file is not UTF-8 text")]) from None
-    return load_tree_text(text, registry, file=shown, directory=path.resolve().parent)
+        text = _read_tree_text(path, "tree file")
+    except FileRefused as error:
+        message = ("tree file is not UTF-8 text" if error.reason == "not UTF-8 text"
+                   else f"cannot read tree file: {error.reason}")
+        raise TreeError([Diagnostic(shown, 1, 1, message)]) from None
+    try:
+        directory = path.resolve().parent
+    except (OSError, RuntimeError) as error:  # RuntimeError: a symlink loop (3.11)
+        raise TreeError([Diagnostic(shown, 1, 1, f"cannot read tree file: {error}")]) from None
+    return load_tree_text(text, registry, file=shown, directory=directory,
+                          include_anywhere=include_anywhere)
 
 
 def load_fault_section(registry: Registry, document: YamlDocument, raw: Any,

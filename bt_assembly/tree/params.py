@@ -16,6 +16,20 @@ from typing import Any
 #: The parameter types a node can declare.
 PARAM_TYPES = ("int", "float", "bool", "str", "list", "dict", "any", "node", "nodes")
 
+#: The longest simulated duration a node parameter may ask for (``wait``'s and ``timeout``'s
+#: ``seconds``), one day: a run at the default 50 ms tick and the command line's default
+#: 10,000-tick limit lasts 500 s, and a duration past any run's end is a mistake, while one of
+#: 1e308 s overflowed the tick arithmetic at run time.
+MAX_DURATION_S = 86_400.0
+#: The shortest tick period a tree may declare: a scene's physics step is 0.25-4 ms, and with
+#: :data:`MAX_DURATION_S` a wait stays below 10^8 ticks.
+MIN_TICK_PERIOD_S = 0.001
+#: The longest tick period a tree may declare: one tick is one control period, in which the
+#: tree reacts once while the scene advances unwatched (the slip guard calls a sample older
+#: than 0.15 s a dropout), so a longer period controls nothing; it also bounds a tick's
+#: physics (``tick_period_s: 3000`` ran 1.5 million physics steps in one tick).
+MAX_TICK_PERIOD_S = 1.0
+
 _KEY = r"[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*"
 KEY_PATTERN = re.compile(rf"^{_KEY}$")
 _REFERENCE = re.compile(rf"^\{{({_KEY})\}}$")

@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 from ..errors import Diagnostic, TreeError
+from ..files import MAX_TREE_BYTES
 
 Path = tuple[str | int, ...]
 
@@ -25,9 +26,11 @@ Path = tuple[str | int, ...]
 MAX_VALUES = 200_000
 #: Upper bound on nesting depth of mappings and lists.
 MAX_DEPTH = 200
-#: Upper bound on the size of a tree file, in bytes (a 200-node tree is about 10 kB; PyYAML
-#: composes about 100 kB/s of dense values, so this bounds the time spent on a hostile file).
-MAX_BYTES = 1_000_000
+#: Upper bound on the size of a tree file (a 200-node tree is about 10 kB; PyYAML composes
+#: about 100 kB/s of dense values, so this bounds the time spent on a hostile file): the one
+#: limit :data:`bt_assembly.files.MAX_TREE_BYTES`, in bytes when the file is read and in
+#: characters for text handed to :func:`parse_yaml`.
+MAX_BYTES = MAX_TREE_BYTES
 
 _SAFE_SCALAR_TAGS = {
     "tag:yaml.org,2002:str",

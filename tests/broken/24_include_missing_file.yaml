@@ -1,4 +1,4 @@
-# expect: cannot include 'includes/does_not_exist.yaml': No such file or directory
+# expect: cannot include 'includes/does_not_exist.yaml': no such file
 # at: 5:12
 version: 1
 root:
