@@ -22,7 +22,7 @@ from .console import ConsolePrinter
 from .errors import BtAssemblyError, TreeError, UsageError, one_line
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
-from .runlog import MALFORMED, JsonlLog, malformed_record, numbered_records
+from .runlog import JsonlLog, replay_log
 from .runner import EXIT_CODES, Runner
 from .tree.builder import Substitution
 from .tree.loader import load_tree
@@ -282,33 +282,14 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def _replayable(header: dict[str, Any]) -> dict[str, Any]:
-    """``header``, refused (ValueError) where printing it would take memory without bound: the
-    printer indents each node by its depth, and repeats a tick period that is text 1000 times."""
-    skeleton = header["skeleton"]
-    if not all(0 <= node["depth"] < len(skeleton) for node in skeleton):
-        raise ValueError("a node's depth is past the tree's size")
-    if not isinstance(header["tree"]["tick_period_s"], int | float):
-        raise ValueError("the tick period is not a number")
-    return header
-
-
 def cmd_replay(args: argparse.Namespace) -> int:
-    printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
-                             color=sys.stdout.isatty())
-    handlers = {"header": lambda header: printer.on_start(_replayable(header)),
-                "tick": printer.on_tick, "end": printer.on_end}
-    exit_code = 0
-    for number, record in numbered_records(args.log):
-        try:  # the records are the user's input: any field may be missing or of another type
-            handler = handlers.get(record["type"])
-            if handler is not None:
-                handler(record)
-            if record["type"] == "end":
-                exit_code = EXIT_CODES.get(record["outcome"], 0)
-        except MALFORMED as error:
-            raise UsageError(malformed_record(args.log, number, error)) from None
-    return exit_code
+    """Print a run log again, bounded (:func:`~bt_assembly.runlog.replay_log`); exit with the
+    run's exit code, or 2 for a log that is empty, a header alone or without its end record."""
+    def printer(stream: Any) -> ConsolePrinter:
+        return ConsolePrinter(stream, verbose=args.verbose, quiet=args.quiet,
+                              unicode=not args.ascii, color=sys.stdout.isatty())
+
+    return replay_log(args.log, printer, sys.stdout, EXIT_CODES)
 
 
 def cmd_scene_list(args: argparse.Namespace) -> int:

@@ -33,6 +33,10 @@ MAX_JSON_WEIGHTS_BYTES = 16 * MIB
 MAX_TENSOR_WEIGHTS_BYTES = 256 * MIB
 #: The largest run log ``replay`` reads.
 MAX_RUN_LOG_BYTES = 1024 * MIB
+#: The longest line of a run log read (its header holds the whole expanded tree: a 20,000-node
+#: tree, the loader's largest, writes a header of about 8 MB), so a log of one endless line is
+#: refused instead of read whole.
+MAX_RUN_LOG_LINE_BYTES = 32 * MIB
 #: The largest campaign records file (``episodes.jsonl``) a resumed campaign reads: an
 #: episode's record is about 700 bytes, so this holds over a million episodes.
 MAX_CAMPAIGN_RECORDS_BYTES = 1024 * MIB
@@ -115,6 +119,27 @@ def read_bounded(path: str | Path, limit: int, what: str = "file") -> bytes:
     if len(data) > limit:
         raise FileRefused(path, f"larger than {limit} bytes", what)
     return data
+
+
+def open_regular(path: str | Path, limit: int, what: str = "file") -> io.BufferedReader:
+    """The regular file ``path`` opened for reading in binary, for readers that stream it (a
+    run log, line by line), after checking on the open descriptor that it is a regular file of
+    at most ``limit`` bytes. The caller closes it, and bounds what it reads (the file may grow).
+
+    Raises:
+        FileRefused: missing, unreadable, not a regular file, or larger than ``limit``.
+    """
+    descriptor = _open_regular(path, what)
+    handle = os.fdopen(descriptor, "rb")
+    try:
+        size = os.fstat(handle.fileno()).st_size
+    except OSError as error:
+        handle.close()
+        raise FileRefused(path, f"cannot read: {error.strerror or error}", what) from None
+    if size > limit:
+        handle.close()
+        raise FileRefused(path, f"larger than {limit} bytes ({size})", what)
+    return handle
 
 
 def open_bounded(path: str | Path, limit: int, what: str = "file") -> io.BytesIO:

@@ -16,6 +16,14 @@ Format ``bt-assembly-runlog/1``:
   ``time_s``, ``faults``.
 
 Values that JSON cannot hold are written as text; large arrays as a shape/dtype summary.
+
+A run log is untrusted input to ``replay`` and ``plot``: it is read only from a regular file of
+at most :data:`~bt_assembly.files.MAX_RUN_LOG_BYTES`, a line of at most
+:data:`~bt_assembly.files.MAX_RUN_LOG_LINE_BYTES` at a time, and :func:`replay_log` bounds what
+it prints (:data:`MAX_REPLAY_RECORD_CHARS` per record, :data:`MAX_REPLAY_CHARS` per run, a
+drawing of at most :data:`MAX_REPLAY_DRAWN_NODES` nodes with names and feedback clipped to
+:data:`MAX_REPLAY_TEXT_CHARS`), saying what it left out. A log without its header, ticks or
+end record is refused after what it holds was printed.
 """
 
 from __future__ import annotations
@@ -23,17 +31,37 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
 from .errors import UsageError
+from .files import MAX_RUN_LOG_BYTES, MAX_RUN_LOG_LINE_BYTES, FileRefused, open_regular
 from .tree.params import Param
 
 FORMAT = "bt-assembly-runlog/1"
 _ARRAY_LIMIT = 64
+
+#: The most nodes ``replay`` draws of a tree per tick (the loader's largest tree has 20,000;
+#: the built-in assembly tree has 18): the rest are left out, and the header says so.
+MAX_REPLAY_DRAWN_NODES = 1_000
+#: Node names and feedback messages are drawn clipped to this many characters, since every
+#: drawing repeats them.
+MAX_REPLAY_TEXT_CHARS = 200
+#: The most characters one record (a tick's drawing and events) prints in ``replay``; the rest
+#: is counted in a "... (N more lines ... not shown)" line.
+MAX_REPLAY_RECORD_CHARS = 200_000
+#: The most characters one ``replay`` prints in all (a real 10,000-tick run of the assembly
+#: tree prints well under a tenth of it); past it the ticks are only counted, and the end
+#: record's outcome is still printed.
+MAX_REPLAY_CHARS = 50_000_000
+#: The deepest and largest tree a run log's skeleton may describe: what the loader accepts
+#: (:data:`bt_assembly.tree.loader.MAX_TREE_DEPTH`, ``MAX_TREE_NODES``; equal, checked in the
+#: tests, but not imported: the loader imports the plugins, which import this module).
+MAX_SKELETON_DEPTH = 150
+MAX_SKELETON_NODES = 20_000
 
 
 def json_safe(value: Any) -> Any:
@@ -124,18 +152,27 @@ def read_log(path: str | Path) -> Iterator[dict[str, Any]]:
 def numbered_records(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
     """The records of a run log with their line numbers, header first.
 
+    The log is read from a regular file only (a device, FIFO or folder is refused without
+    blocking) of at most :data:`MAX_RUN_LOG_BYTES`, a line of at most
+    :data:`MAX_RUN_LOG_LINE_BYTES` at a time: no line is read whole before its length is known.
+
     Raises:
-        UsageError: naming the file and line, when the file is missing or not a bt-assembly run
-            log (not UTF-8, not JSON lines, no header first).
+        UsageError: naming the file and line, when the file is missing, not a regular file,
+            too large, or not a bt-assembly run log (a line too long, not UTF-8, not JSON
+            lines, no header first).
     """
     path = Path(path)
-    try:
-        handle = path.open("rb")  # lines decoded one by one: an undecodable one is located
-    except OSError as error:
-        raise UsageError(f"{path}: cannot read run log: {error.strerror or error}") from None
+    handle = open_regular(path, MAX_RUN_LOG_BYTES, "run log")
     first = True
+    total = 0
     with handle:
-        for number, raw in enumerate(handle, start=1):
+        for number, raw in enumerate(_lines(handle, path), start=1):
+            total += len(raw)
+            if total > MAX_RUN_LOG_BYTES:  # it grew while read
+                raise FileRefused(path, f"larger than {MAX_RUN_LOG_BYTES} bytes", "run log")
+            if len(raw) > MAX_RUN_LOG_LINE_BYTES and not raw.endswith(b"\n"):
+                raise UsageError(f"{path}:{number}: line longer than {MAX_RUN_LOG_LINE_BYTES} "
+                                 "bytes")
             record = _record(raw, f"{path}:{number}")
             if record is None:
                 continue
@@ -143,6 +180,19 @@ def numbered_records(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
                 raise UsageError(f"{path}:{number}: not a {FORMAT} log (no header line)")
             first = False
             yield number, record
+
+
+def _lines(handle: IO[bytes], path: Path) -> Iterator[bytes]:
+    """The lines of ``handle``, each read with at most one byte more than the longest allowed
+    (a longer one is cut there, and refused by the caller)."""
+    while True:
+        try:
+            raw = handle.readline(MAX_RUN_LOG_LINE_BYTES + 1)
+        except OSError as error:
+            raise FileRefused(path, f"cannot read: {error.strerror or error}", "run log") from None
+        if not raw:
+            return
+        yield raw
 
 
 def _record(raw: bytes, where: str) -> dict[str, Any] | None:
@@ -163,3 +213,175 @@ def _record(raw: bytes, where: str) -> dict[str, Any] | None:
     if not isinstance(record, dict) or "type" not in record:
         raise UsageError(f"{where}: not a run-log record")
     return record
+
+
+# -- replay ------------------------------------------------------------------------------------
+
+
+class BoundedOutput:
+    """A text stream that passes at most ``record_chars`` characters per record and
+    ``total_chars`` in all to ``stream``, and counts what it leaves out.
+
+    :meth:`end_record` closes a record: it writes one ``... (N more lines, C more characters of
+    this record not shown)`` line where the record was cut. A record begun with
+    ``always=True`` (the header, the end) gets its own ``record_chars`` even once the total is
+    spent, so the outcome is always printed.
+    """
+
+    def __init__(self, stream: IO[str], record_chars: int = MAX_REPLAY_RECORD_CHARS,
+                 total_chars: int = MAX_REPLAY_CHARS):
+        self.stream = stream
+        self.record_chars = record_chars
+        self.total_left = total_chars
+        self.record_left = record_chars
+        self.always = False
+        self.hidden_chars = 0
+        self.hidden_lines = 0
+        self.ends_line = True
+
+    @property
+    def full(self) -> bool:
+        """Whether the total is spent: later records (but an ``always`` one) print nothing."""
+        return self.total_left <= 0
+
+    def begin_record(self, *, always: bool = False) -> None:
+        self.record_left = self.record_chars
+        self.always = always
+        self.hidden_chars = self.hidden_lines = 0
+
+    def write(self, text: str) -> int:
+        room = self.record_left if self.always else min(self.record_left, self.total_left)
+        shown = text[:max(room, 0)]
+        if shown:
+            self.stream.write(shown)
+            self.ends_line = shown.endswith("\n")
+            self.record_left -= len(shown)
+            self.total_left -= len(shown)
+        if len(shown) < len(text):
+            hidden = text[len(shown):]
+            self.hidden_chars += len(hidden)
+            self.hidden_lines += hidden.count("\n")
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def note(self, text: str) -> None:
+        """Write one line of the replay's own (outside every bound), on a line of its own."""
+        self.stream.write(("" if self.ends_line else "\n") + text + "\n")
+        self.ends_line = True
+        self.stream.flush()
+
+    def end_record(self) -> None:
+        if self.hidden_chars:
+            self.note(f"... ({self.hidden_lines} more lines, {self.hidden_chars} more "
+                      f"characters of this record not shown)")
+        self.begin_record()
+
+
+def _clip(text: Any) -> Any:
+    """``text`` cut to :data:`MAX_REPLAY_TEXT_CHARS` characters, marked with ``...``; anything
+    but text as it is (the printer then finds it malformed)."""
+    if isinstance(text, str) and len(text) > MAX_REPLAY_TEXT_CHARS:
+        return text[:MAX_REPLAY_TEXT_CHARS - 3] + "..."
+    return text
+
+
+def displayable_header(header: dict[str, Any]) -> dict[str, Any]:
+    """``header`` with its skeleton checked and made cheap to draw on every tick: at most
+    :data:`MAX_REPLAY_DRAWN_NODES` nodes, names clipped.
+
+    Raises:
+        ValueError: a skeleton no tree file could produce (more than
+            :data:`MAX_SKELETON_NODES` nodes, a depth that is no whole number from 0 to
+            :data:`MAX_SKELETON_DEPTH`: the printer indents each node by its depth), or a
+            tick period that is not a number (the printer repeats it).
+        LookupError, TypeError: a field missing or of another type.
+    """
+    skeleton = header["skeleton"]
+    if not isinstance(skeleton, list):
+        raise TypeError(f"the skeleton is a {type(skeleton).__name__}, not a list")
+    if len(skeleton) > MAX_SKELETON_NODES:
+        raise ValueError(f"the skeleton has {len(skeleton)} nodes, more than a tree file may "
+                         f"expand to ({MAX_SKELETON_NODES})")
+    for node in skeleton:
+        depth = node["depth"]
+        if isinstance(depth, bool) or not isinstance(depth, int) or not (
+                0 <= depth <= MAX_SKELETON_DEPTH):
+            raise ValueError(f"a node's depth is no whole number from 0 to the deepest tree "
+                             f"a tree file may have ({MAX_SKELETON_DEPTH})")
+    if not isinstance(header["tree"]["tick_period_s"], int | float):
+        raise ValueError("the tick period is not a number")
+    drawn = [{**node, "name": _clip(node["name"])} for node in skeleton[:MAX_REPLAY_DRAWN_NODES]]
+    return {**header, "skeleton": drawn}
+
+
+def displayable_tick(record: dict[str, Any]) -> dict[str, Any]:
+    """``record`` with its feedback messages clipped (every later drawing repeats them)."""
+    feedback = record.get("feedback")
+    if isinstance(feedback, Mapping):
+        record = {**record, "feedback": {path: _clip(message)
+                                         for path, message in feedback.items()}}
+    return record
+
+
+def replay_log(path: str | Path, make_printer: Callable[[IO[str]], Any], stream: IO[str],
+               exit_codes: Mapping[str, int]) -> int:
+    """Print the run log ``path`` again through the printer ``make_printer(output)`` makes
+    (``on_start``, ``on_tick``, ``on_end``, as :class:`~bt_assembly.console.ConsolePrinter`),
+    within the bounds of :class:`BoundedOutput` over ``stream``.
+
+    Returns:
+        The exit code of the run's outcome (``exit_codes``; 0 for one it does not know).
+
+    Raises:
+        UsageError: the log is unreadable or malformed (see :func:`numbered_records`, the
+            record's line in :func:`malformed_record`), or incomplete: empty, a header alone,
+            or no end record (a run cut off; what it holds is printed first).
+    """
+    output = BoundedOutput(stream)
+    printer = make_printer(output)
+    handlers = {"header": lambda header: printer.on_start(displayable_header(header)),
+                "tick": lambda tick: printer.on_tick(displayable_tick(tick)),
+                "end": printer.on_end}
+    exit_code = 0
+    seen = {"header": 0, "tick": 0, "end": 0}
+    hidden = 0
+    last = 0
+    for number, record in numbered_records(path):
+        last = number
+        try:  # the records are the user's input: any field may be missing or of another type
+            kind = record["type"]
+            handler = handlers.get(kind)
+            if handler is None:
+                continue
+            seen[kind] += 1
+            if kind == "tick" and output.full:
+                hidden += 1
+                continue
+            if kind == "end" and hidden:
+                output.note(f"... (output stopped after {MAX_REPLAY_CHARS} characters: "
+                            f"{hidden} more tick records not shown)")
+                hidden = 0
+            output.begin_record(always=kind != "tick")
+            handler(record)
+            if kind == "header" and len(record["skeleton"]) > MAX_REPLAY_DRAWN_NODES:
+                output.note(f"(each tick draws the first {MAX_REPLAY_DRAWN_NODES} of the "
+                            f"tree's {len(record['skeleton'])} nodes)")
+            if kind == "end":
+                exit_code = exit_codes.get(record["outcome"], 0)
+        except MALFORMED as error:
+            raise UsageError(malformed_record(path, number, error)) from None
+        output.end_record()
+    if hidden:
+        output.note(f"... (output stopped after {MAX_REPLAY_CHARS} characters: {hidden} more "
+                    "tick records not shown)")
+    if not seen["header"]:
+        raise UsageError(f"{path}: empty run log: no header line, no ticks, no end record")
+    if not seen["end"]:
+        if not seen["tick"]:
+            raise UsageError(f"{path}: the run log holds a header only: no tick and no end "
+                             "record (the run was cut off before its first tick)")
+        raise UsageError(f"{path}: no end record after {seen['tick']} tick records (line "
+                         f"{last}): the run was cut off, its outcome is unknown")
+    return exit_code
