@@ -19,7 +19,7 @@ from typing import Any, NoReturn
 
 from . import __version__
 from .console import ConsolePrinter
-from .errors import BtAssemblyError, TreeError, UsageError, one_line
+from .errors import BtAssemblyError, Diagnostic, TreeError, UsageError, one_line
 from .plugins import KINDS, Registry, load_registry
 from .resources import resolve_tree
 from .runlog import JsonlLog, replay_log
@@ -70,12 +70,45 @@ def output_folder(path: str | Path) -> Path:
     return Path(path)
 
 
+def plugin_problems(spec: Any, registry: Registry) -> list[Diagnostic]:
+    """What the chosen plugins' own ``check(params)`` finds in a validated tree (a slip
+    detector's weights file: missing, not a regular file, too large, of another detector, a
+    value out of range), located at each choice in the tree file. A plugin factory opts in
+    with a ``check(params) -> list[str]`` attribute, as fault types do (the loader calls
+    theirs); the members of a composite (an ensemble's) are checked with their own factory's.
+    """
+    problems = []
+    choices = [c for cs in spec.plugins.values() for c in cs]
+    for choice in [*choices, *([spec.scene] if spec.scene is not None else [])]:
+        factory = registry.get(choice.kind, choice.name).factory
+        nested = getattr(factory, "MEMBERS", None)
+        checks = [(f"{choice.role} member {i} '{m['name']}'",
+                   registry.get(choice.kind, m["name"]).factory, m["params"])
+                  for i, m in enumerate(choice.params.get(nested) or [] if nested else [])]
+        checks.append((f"{choice.role} '{choice.name}'", factory, choice.params))
+        for label, member_factory, params in checks:
+            check = getattr(member_factory, "check", None)
+            if not callable(check):
+                continue
+            try:
+                found = list(check(params))
+            except Exception as error:  # a plugin's check must not crash validate
+                found = [f"its check failed: {type(error).__name__}: {error}"]
+            location = choice.location
+            problems += [Diagnostic(location.file, location.line, location.column,
+                                    f"{label}: {problem}") for problem in found]
+    return problems
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     registry = _registry(args)
     failed = 0
     for argument in args.files:
         try:
             spec = load_tree(resolve_tree(argument), registry)
+            problems = plugin_problems(spec, registry)
+            if problems:
+                raise TreeError(problems)
         except BtAssemblyError as error:
             failed += 1
             _print_error(error, argument)

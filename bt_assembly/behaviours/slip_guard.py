@@ -9,6 +9,7 @@ from py_trees.common import Access, Status
 
 from ..behaviour import Behaviour
 from ..slip.aggregators import VoteAggregator
+from ..slip.detector import MAX_WINDOW_SIZE
 from ..tree.params import Key, Param
 
 
@@ -37,6 +38,12 @@ class SlipGuard(Behaviour):
       sample for ``max_sample_age_s`` (a dropout: the sample's time stamp stops advancing);
       the same reading, to the last bit, ``stuck_samples`` times in a row (a stuck sensor: a
       live one's noise spans several quantization steps, so this does not happen by chance);
+      or when the detector's output is invalid (a ``detector_fault`` event naming the
+      detector, and its reason in ``detector_fault``: a broken detector is never read as "no
+      slip" either): a probability that is infinite or outside [0, 1] (-6.6, 1.5), or NaN
+      once the detector has been fed a full window (``window_size`` samples since the grasp
+      settled, :data:`~bt_assembly.slip.detector.MAX_WINDOW_SIZE` for a detector that
+      declares none), such as weights full of NaN would give;
     - never SUCCESS: run it in a ``parallel`` beside the guarded motion, which ends the guard.
 
     With ``history_s``, a guard that starts while the grasp has been settled for a while
@@ -79,8 +86,9 @@ class SlipGuard(Behaviour):
     Blackboard:
         reads ``grasp_settled`` and, when present, ``grasp_settled_at_s``; writes
         ``slip_probability`` (NaN until a full window), ``slip_flag``, ``slip_declared``,
-        ``slip_guard_active`` and ``sensor_fault`` (the reason of a sensor fault, empty while
-        the stream is valid).
+        ``slip_guard_active``, ``sensor_fault`` (the reason of a sensor fault, empty while
+        the stream is valid) and ``detector_fault`` (the reason of a detector fault, empty
+        while its output is valid).
     """
 
     PARAMS = (
@@ -108,6 +116,8 @@ class SlipGuard(Behaviour):
         Key("slip_declared", "Whether the aggregator declared slip."),
         Key("slip_guard_active", "Whether the guard is feeding samples to the detector."),
         Key("sensor_fault", "Why the load-cell stream was found invalid; empty while valid."),
+        Key("detector_fault", "Why the slip detector's output was found invalid; empty while "
+            "valid."),
     )
 
     def __init__(self, *args: Any, **kwargs: Any):
@@ -123,13 +133,20 @@ class SlipGuard(Behaviour):
         self._repeats = 0
         self._reference_n: float | None = None
         self._previous_n: float | None = None
+        self._fed = 0
+        self._fill = MAX_WINDOW_SIZE
+        self._history_problem: tuple[str, float] | None = None
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
         self._aggregator = self.context.services.get("slip_aggregator") or VoteAggregator()
+        size = getattr(self._detector, "window_size", None)
+        self._fill = size if isinstance(size, int) and 1 <= size <= MAX_WINDOW_SIZE \
+            else MAX_WINDOW_SIZE
         self._restart()
         self._write(math.nan, False, False, False)
         self.blackboard.set("sensor_fault", "")
+        self.blackboard.set("detector_fault", "")
 
     def terminate(self, new_status: Status) -> None:
         """Stop watching: whatever ended the guard (its own declaration, or the guarded motion
@@ -146,6 +163,34 @@ class SlipGuard(Behaviour):
         self._repeats = 0
         self._reference_n = None
         self._previous_n = None
+        self._fed = 0
+        self._history_problem = None
+
+    def _feed(self, force_n: float) -> tuple[float, str | None]:
+        """Feed one sample to the detector: its output, and why that output cannot be trusted
+        (None while it can)."""
+        probability = float(self._detector.update(force_n))
+        self._fed += 1
+        if probability != probability:  # NaN: a window filling, until a full one was fed
+            if self._fed < self._fill:
+                return probability, None
+            return probability, (f"returned NaN after {self._fed} samples (its window is "
+                                 f"{self._fill})")
+        if not 0.0 <= probability <= 1.0:
+            return probability, f"returned {probability!r}, not a probability in [0, 1]"
+        return probability, None
+
+    def _detector_fault(self, problem: str, probability: float) -> Status:
+        """Fail safe on an invalid detector output: a ``detector_fault`` event naming the
+        detector, the reason in ``detector_fault``, and FAILURE."""
+        name = type(self._detector).__name__
+        reason = f"detector fault: slip detector {name} {problem}"
+        self.feedback_message = reason
+        self.context.record(self.path, "detector_fault", reason, detector=name,
+                            probability=repr(probability), samples=self._samples)
+        self._write(math.nan, False, False, True)
+        self.blackboard.set("detector_fault", reason)
+        return Status.FAILURE
 
     def _sensor_problem(self, now_s: float | None, t_s: float | None,
                         force_n: float) -> str | None:
@@ -186,7 +231,10 @@ class SlipGuard(Behaviour):
         limit = self.param("max_force_n")
         for stamp, reading in history(max(settled_at, t_s - span)):
             if stamp < t_s and math.isfinite(reading) and abs(reading) <= limit:
-                self._detector.update(float(reading))
+                probability, problem = self._feed(float(reading))
+                if problem is not None:
+                    self._history_problem = (problem, probability)
+                    return
 
     def _declare(self, message: str, **data: Any) -> Status:
         """Declare slip: a ``slip`` event with ``data`` and the samples fed, and FAILURE."""
@@ -248,8 +296,12 @@ class SlipGuard(Behaviour):
                        f"{self._reference_n:.2f} N the guard started with")
             self._write(math.nan, False, True, True)
             return self._declare(message, cause="force_step", force_n=force_n)
-        probability = float(self._detector.update(force_n))
+        if self._history_problem is not None:
+            return self._detector_fault(*self._history_problem)
+        probability, problem = self._feed(force_n)
         self._samples += 1
+        if problem is not None:
+            return self._detector_fault(problem, probability)
         flag = probability == probability and probability >= self._detector.threshold
         value = probability if getattr(self._aggregator, "INPUT", "flag") == "probability" \
             else flag

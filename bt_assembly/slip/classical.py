@@ -41,18 +41,32 @@ from __future__ import annotations
 
 import json
 import zipfile
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..files import MAX_TENSOR_WEIGHTS_BYTES
 from .detector import (
+    MAX_INPUT_SCALE,
+    MAX_WEIGHT_MAGNITUDE,
+    MIN_INPUT_SCALE,
     TRAINED_DETECTOR_PARAMS,
     WeightsError,
     WindowDetector,
+    check_archive,
+    check_array,
     check_feature,
+    check_header,
+    check_integer,
+    check_number,
     check_windows,
+    error_reason,
+    json_weights,
+    parse_json,
     read_weights,
+    read_weights_bytes,
     resolve_weights,
     write_weights,
 )
@@ -60,6 +74,16 @@ from .windows import feature_length, features
 
 #: Folds of the cross-validation that produces the SVM's calibration data.
 CALIBRATION_FOLDS = 3
+#: The most trees a forest (trained or loaded) may have: the traversal holds a node index per
+#: tree and window (50 by default).
+MAX_FOREST_TREES = 1000
+#: The most nodes of all trees together in a forest weights file (the shipped ones: 66,872 and
+#: 85,820; 50 trees of depth 12 have at most 409,550).
+MAX_FOREST_NODES = 4_000_000
+#: The deepest tree a forest may have (the traversal steps once per level; 12 by default).
+MAX_TREE_DEPTH = 128
+#: The largest ``header`` (a JSON string) of a forest weights file, in characters.
+MAX_FOREST_HEADER_CHARS = 64 * 1024
 #: Windows traversed at once by the forest (bounds the (trees, windows) node-index array).
 _CHUNK = 8192
 
@@ -139,7 +163,9 @@ class SvmDetector(WindowDetector):
         x, y = _training_set(windows, labels, self.window_size, self.feature)
         mean = x.mean(axis=0)
         scale = x.std(axis=0)
-        scale[scale < 1e-12] = 1.0  # a constant column (e.g. a flat normalized window)
+        # a (nearly) constant column (e.g. a flat normalized window): a weights file may not
+        # hold a scale under MIN_INPUT_SCALE
+        scale[scale < MIN_INPUT_SCALE] = 1.0
         z = (x - mean) / scale
         svm = self._svm().fit(z, y)
         if np.bincount(y).min() >= CALIBRATION_FOLDS:
@@ -186,25 +212,44 @@ class SvmDetector(WindowDetector):
         return detector
 
     def _restore(self, payload: dict[str, Any], path: str | Path) -> None:
+        """Take the checked values of a weights file: the header, ``mean``, ``scale`` and
+        ``coef`` lists of the feature's length (finite; the scales in [:data:`MIN_INPUT_SCALE`,
+        :data:`MAX_INPUT_SCALE`], the rest within :data:`MAX_WEIGHT_MAGNITUDE`, as the
+        intercept and the calibration are), ``c`` > 0."""
         try:
-            feature = str(payload["feature"])
-            window_size = int(payload["window_size"])
-            threshold = float(payload["threshold"])
+            feature = payload["feature"]
+            if not isinstance(feature, str):
+                raise ValueError(f"feature must be a string, got {type(feature).__name__}")
             check_feature(feature)
+            window_size, threshold = check_header(payload)
             length = feature_length(feature, window_size)
-            arrays = [np.asarray(payload[k], dtype=float) for k in ("mean", "scale", "coef")]
-            intercept = float(payload["intercept"])
-            a, b = float(payload["calibration"]["a"]), float(payload["calibration"]["b"])
-            c = float(payload.get("c", 1.0))
-            for name, array in zip(("mean", "scale", "coef"), arrays, strict=True):
-                if array.shape != (length,):
-                    raise ValueError(f"{name} has shape {array.shape}, expected ({length},)")
-            if not all(np.isfinite(v).all() for v in [*arrays, intercept, a, b]):
-                raise ValueError("non-finite numbers")
-            if not (arrays[1] > 0).all():
-                raise ValueError("scales must be positive")
+            arrays = []
+            for name in ("mean", "scale", "coef"):
+                values = payload[name]
+                if not isinstance(values, list):
+                    raise ValueError(f"{name} must be a list of numbers")
+                if len(values) != length:
+                    raise ValueError(f"{name} has shape ({len(values)},), expected ({length},)")
+                if not all(isinstance(v, int | float) and not isinstance(v, bool)
+                           for v in values):
+                    raise ValueError(f"{name} must hold numbers only")
+                arrays.append(np.array(values, dtype=float))
+            check_array(arrays[0], "mean", (length,))
+            check_array(arrays[1], "scale", (length,), magnitude=MAX_INPUT_SCALE,
+                        low=MIN_INPUT_SCALE)
+            check_array(arrays[2], "coef", (length,))
+            intercept = check_number(payload["intercept"], "intercept", -MAX_WEIGHT_MAGNITUDE,
+                                     MAX_WEIGHT_MAGNITUDE)
+            calibration = payload["calibration"]
+            if not isinstance(calibration, dict):
+                raise ValueError("calibration must be a mapping of a and b")
+            a, b = (check_number(calibration[k], f"calibration {k}", -MAX_WEIGHT_MAGNITUDE,
+                                 MAX_WEIGHT_MAGNITUDE) for k in ("a", "b"))
+            c = check_number(payload.get("c", 1.0), "c", 0.0, open_low=True)
             WindowDetector.__init__(self, window_size, threshold)
-        except (KeyError, TypeError, ValueError) as error:
+        except KeyError as error:
+            raise WeightsError(f"{path}: malformed svm weights: missing {error}") from None
+        except (TypeError, ValueError) as error:
             raise WeightsError(f"{path}: malformed svm weights: {error}") from None
         self.feature, self.c = feature, c
         self.mean, self.scale, self.coef = arrays
@@ -243,6 +288,9 @@ class RandomForestDetector(WindowDetector):
                             ("min_samples_leaf", min_samples_leaf)):
             if not isinstance(value, int | np.integer) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if n_estimators > MAX_FOREST_TREES or max_depth > MAX_TREE_DEPTH:
+            raise ValueError(f"at most {MAX_FOREST_TREES} trees of depth {MAX_TREE_DEPTH}, got "
+                             f"{n_estimators} of depth {max_depth}")
         super().__init__(window_size, threshold)
         self.feature = feature
         self.n_estimators = int(n_estimators)
@@ -319,20 +367,27 @@ class RandomForestDetector(WindowDetector):
     def _restore(self, header: dict[str, Any], arrays: dict[str, np.ndarray],
                  path: str | Path) -> None:
         try:
-            feature = str(header["feature"])
-            window_size = int(header["window_size"])
-            threshold = float(header["threshold"])
+            feature = header["feature"]
+            if not isinstance(feature, str):
+                raise ValueError(f"feature must be a string, got {type(feature).__name__}")
             check_feature(feature)
-            feature_length(feature, window_size)
+            window_size, threshold = check_header(header)
             if header.get("classes", [0, 1]) != [0, 1]:
-                raise ValueError(f"classes {header.get('classes')!r}, expected [0, 1]")
+                raise ValueError(f"classes {str(header.get('classes'))[:40]}, expected [0, 1]")
+            max_depth = check_integer(header.get("max_depth", self.max_depth), "max_depth", 1,
+                                      MAX_TREE_DEPTH)
+            min_samples_leaf = check_integer(header.get("min_samples_leaf",
+                                                        self.min_samples_leaf),
+                                             "min_samples_leaf", 1, 2 ** 62)
+            seed = check_integer(header.get("seed", self.seed), "seed", -2 ** 62, 2 ** 62)
             WindowDetector.__init__(self, window_size, threshold)
-        except (KeyError, TypeError, ValueError) as error:
+        except KeyError as error:
+            raise WeightsError(f"{path}: malformed random-forest weights: missing {error}"
+                               ) from None
+        except (TypeError, ValueError) as error:
             raise WeightsError(f"{path}: malformed random-forest weights: {error}") from None
         self.feature = feature
-        self.max_depth = int(header.get("max_depth", self.max_depth))
-        self.min_samples_leaf = int(header.get("min_samples_leaf", self.min_samples_leaf))
-        self.seed = header.get("seed", self.seed)
+        self.max_depth, self.min_samples_leaf, self.seed = max_depth, min_samples_leaf, seed
         self._pack(arrays, path)
         self.n_estimators = len(self._roots)
         self.forest = None
@@ -372,7 +427,14 @@ def _export(forest: Any) -> dict[str, np.ndarray]:
 
 def _pack(arrays: dict[str, np.ndarray], n_features: int) -> tuple[Any, ...]:
     """Validate tree arrays and return (roots, left, right, feature, threshold, p_slip, depth)
-    in global node ids, leaves pointing at themselves (threshold +inf: always "left")."""
+    in global node ids, leaves pointing at themselves (threshold +inf: always "left").
+
+    Every index is checked before it is used: a child inside its own tree and after its
+    parent (no cycle), a split feature inside the window's feature, at most
+    :data:`MAX_FOREST_TREES` trees, :data:`MAX_FOREST_NODES` nodes and depth
+    :data:`MAX_TREE_DEPTH`; thresholds finite; leaf probabilities in [0, 1]. A forest that
+    passes predicts probabilities in [0, 1] and never indexes out of range.
+    """
     left = np.asarray(arrays["children_left"])
     right = np.asarray(arrays["children_right"])
     feature = np.asarray(arrays["feature"])
@@ -386,9 +448,21 @@ def _pack(arrays: dict[str, np.ndarray], n_features: int) -> tuple[Any, ...]:
     if threshold.dtype.kind != "f" or value.dtype.kind != "f":
         raise ValueError("threshold and value must be float arrays")
     n = len(left)
+    if n > MAX_FOREST_NODES:
+        raise ValueError(f"{n} nodes, beyond the limit of {MAX_FOREST_NODES}")
+    if not 2 <= len(offsets) <= MAX_FOREST_TREES + 1:
+        raise ValueError(f"node_offsets must hold 2 to {MAX_FOREST_TREES + 1} entries (1 to "
+                         f"{MAX_FOREST_TREES} trees), got {len(offsets)}")
     if not (len(right) == len(feature) == len(threshold) == n and value.shape == (n, 2)):
         raise ValueError("tree arrays of inconsistent shapes")
-    if len(offsets) < 2 or offsets[0] != 0 or offsets[-1] != n or (np.diff(offsets) < 1).any():
+    for name, array in (("children_left", left), ("children_right", right),
+                        ("feature", feature), ("node_offsets", offsets)):
+        if n and (int(array.min()) < -2 or int(array.max()) > n):
+            raise ValueError(f"{name} holds indices outside [-2, {n}]")
+    # in range: safe to compute with as int64 (an unsigned array would turn float with int64)
+    left, right, feature, offsets = (array.astype(np.int64)
+                                     for array in (left, right, feature, offsets))
+    if offsets[0] != 0 or offsets[-1] != n or (np.diff(offsets) < 1).any():
         raise ValueError("node_offsets must rise from 0 to the node count")
     tree_start = np.repeat(offsets[:-1], np.diff(offsets))
     tree_end = np.repeat(offsets[1:], np.diff(offsets))
@@ -414,49 +488,100 @@ def _pack(arrays: dict[str, np.ndarray], n_features: int) -> tuple[Any, ...]:
         frontier = frontier[internal[frontier]]
         if not len(frontier):
             break
+        if depth == MAX_TREE_DEPTH:
+            raise ValueError(f"a tree deeper than the limit of {MAX_TREE_DEPTH}")
         frontier = np.unique(np.concatenate((gl[frontier], gr[frontier])))
         depth += 1
     return (offsets[:-1].astype(np.intp), gl.astype(np.intp), gr.astype(np.intp),
-            np.where(leaf, 0, feature).astype(np.intp), np.where(leaf, np.inf, threshold),
+            np.where(leaf, 0, feature).astype(np.intp),
+            np.where(leaf, np.inf, threshold.astype(np.float64)),
             np.ascontiguousarray(value[:, 1], dtype=np.float64), depth)
+
+
+#: The largest number of elements of each array of a forest weights file (checked in the
+#: arrays' headers, before any is read).
+_MAX_ELEMENTS = {"header": 1, "value": 2 * MAX_FOREST_NODES,
+                 "node_offsets": MAX_FOREST_TREES + 1}
+
+
+def _check_npz(data: bytes) -> None:
+    """Check an .npz archive before numpy reads it: the archive's limits
+    (:func:`~bt_assembly.slip.detector.check_archive`) and every ``.npy`` member's header: a
+    plain (non-object) dtype, a shape within :data:`_MAX_ELEMENTS` (else
+    :data:`MAX_FOREST_NODES`) and no more bytes than the member holds, so numpy allocates
+    nothing a header merely claims.
+
+    Raises:
+        ValueError: the first problem found.
+    """
+    check_archive(data, MAX_TENSOR_WEIGHTS_BYTES)
+    with zipfile.ZipFile(BytesIO(data)) as archive:
+        for member in archive.infolist():
+            if not member.filename.endswith(".npy"):
+                continue  # numpy reads none but .npy members as arrays (and never unpickles)
+            name = member.filename.removesuffix(".npy")
+            with archive.open(member) as stream:
+                version = np.lib.format.read_magic(stream)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(stream)
+                elif version == (2, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(stream)
+                else:
+                    raise ValueError(f"array {name[:40]!r} of unsupported .npy version "
+                                     f"{version}")
+            if dtype.hasobject:
+                raise ValueError(f"array {name[:40]!r} holds Python objects")
+            count = int(np.prod(shape, dtype=object))
+            limit = _MAX_ELEMENTS.get(name, MAX_FOREST_NODES)
+            if count > limit:
+                raise ValueError(f"array {name[:40]!r} of {count} elements, beyond the limit "
+                                 f"of {limit}")
+            if count * dtype.itemsize > member.file_size:
+                raise ValueError(f"array {name[:40]!r} declares more data than it holds")
 
 
 def _read_npz(path: str | Path, expected: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """The JSON header and tree arrays of a forest weights file, loaded without pickle.
 
+    The file is read whole first (a regular file of at most
+    :data:`~bt_assembly.files.MAX_TENSOR_WEIGHTS_BYTES`) and its archive checked
+    (:func:`_check_npz`) before numpy parses it.
+
     Raises:
-        WeightsError: missing, not an npz (a pickle, another detector's JSON or torch file),
-            an object array anywhere, or a header of another format.
+        WeightsError: missing, not a regular file, too large, not an npz (a pickle, another
+            detector's JSON or torch file), an object array anywhere, an array beyond its
+            limit, or a header of another format.
     """
-    path = Path(path)
-    try:
-        with path.open("rb") as file:
-            magic = file.read(4)
-    except OSError as error:
-        raise WeightsError(f"{path}: cannot read weights: {error.strerror or error}") from None
-    if magic != b"PK\x03\x04":  # not a zip: JSON weights of another detector, a pickle, ...
-        read_weights(path, expected)  # raises the base's one-line reason
+    data = read_weights_bytes(path, MAX_TENSOR_WEIGHTS_BYTES)
+    if data[:4] != b"PK\x03\x04":  # not a zip: JSON weights of another detector, a pickle, ...
+        json_weights(data, path, expected)  # raises the base's one-line reason
         raise WeightsError(f"{path}: {expected} weights must be an .npz file, found JSON")
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        _check_npz(data)
+        with np.load(BytesIO(data), allow_pickle=False) as npz:
             if "header" not in npz.files:
                 raise WeightsError(f"{path}: not a bt-assembly weights file (an archive with "
                                    f"no header; expected {expected})")
             raw = npz["header"]
             if raw.dtype.kind != "U" or raw.ndim != 0:
                 raise WeightsError(f"{path}: the header is not a JSON string")
-            header = json.loads(str(raw))
+            if len(str(raw)) > MAX_FOREST_HEADER_CHARS:
+                raise WeightsError(f"{path}: a header of more than {MAX_FOREST_HEADER_CHARS} "
+                                   f"characters")
+            header = parse_json(str(raw))
             if not isinstance(header, dict) or header.get("format") != expected:
                 found = header.get("format") if isinstance(header, dict) else \
                     type(header).__name__
-                raise WeightsError(f"{path}: weights of format {found!r}, expected {expected!r}")
+                raise WeightsError(f"{path}: weights of format {str(found)[:40]!r}, expected "
+                                   f"{expected!r}")
             missing = [name for name in _ARRAYS if name not in npz.files]
             if missing:
                 raise WeightsError(f"{path}: malformed random-forest weights: missing "
                                    f"{', '.join(missing)}")
             arrays = {name: npz[name] for name in _ARRAYS}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as error:
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise WeightsError(f"{path}: not a safe bt-assembly weights file ({reason[:160]})"
-                           ) from None
+    except WeightsError:
+        raise
+    except Exception as error:  # numpy and zipfile raise many kinds of error on garbage
+        raise WeightsError(f"{path}: not a safe bt-assembly weights file "
+                           f"({error_reason(error)})") from None
     return header, arrays

@@ -10,18 +10,31 @@ is there, returns ``predict_proba`` of that window. Subclasses implement ``fit``
 Weights files are JSON (numbers and strings only) with a ``format`` field naming the detector
 kind and version; :func:`read_weights` refuses anything else with a one-line reason, so a pickle
 or a file of the wrong detector is never loaded.
+
+A weights file is untrusted input: every detector's loader reads it through
+:func:`read_weights_bytes` (a regular file of bounded size, never ``/dev/zero`` or a FIFO) and
+checks every value before it allocates or computes with it (:func:`check_integer`,
+:func:`check_number`, :func:`check_array`, :func:`check_archive`): sizes within the stated
+maxima (:data:`MAX_WINDOW_SIZE`, ...), numbers finite and within :data:`MAX_WEIGHT_MAGNITUDE`,
+scales at least :data:`MIN_INPUT_SCALE`, probabilities and thresholds in range. These bounds
+also make the outputs provable: a loaded detector returns finite probabilities in [0, 1] for
+every window of forces within +/- :data:`MAX_FORCE_N` (the slip guard's largest
+``max_force_n``), in float32 as in float64.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import zipfile
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import UsageError, one_line
+from ..files import MAX_JSON_WEIGHTS_BYTES, FileRefused, read_bounded
 from ..tree.params import Param
 from .windows import FEATURE_KINDS, StreamingWindow
 
@@ -36,6 +49,27 @@ TRAINED_DETECTOR_PARAMS = (
 
 #: The ``weights`` value that names a detector's shipped default weights.
 SHIPPED = "shipped"
+
+#: The largest window (samples) a detector takes, from a weights file or a constructor: 50 s
+#: at 20 Hz (the paper's window is 20). Checked before the ring buffer is allocated.
+MAX_WINDOW_SIZE = 1000
+#: The largest magnitude of any learned number in a weights file (network weights and biases,
+#: SVM coefficients, intercepts and calibration, input means). The shipped ones are under 10;
+#: with this bound and :data:`MIN_INPUT_SCALE` no detector's arithmetic can overflow (float32
+#: included) on forces within :data:`MAX_FORCE_N`.
+MAX_WEIGHT_MAGNITUDE = 1e4
+#: The smallest input scale (standard deviation that divides a feature) a weights file may
+#: hold; training replaces a smaller one by 1, as it does a zero one.
+MIN_INPUT_SCALE = 1e-6
+#: The largest input scale a weights file may hold.
+MAX_INPUT_SCALE = 1e6
+#: The force magnitude (N) up to which a loaded detector's outputs are guaranteed finite
+#: probabilities: the slip guard's largest ``max_force_n``.
+MAX_FORCE_N = 1e4
+#: The most members (files) in a weights archive (a torch file or an .npz), and the largest
+#: central directory read: a zip's directory is parsed before any limit on its content applies.
+MAX_ARCHIVE_MEMBERS = 256
+MAX_ARCHIVE_DIRECTORY_BYTES = 256 * 1024
 
 
 def shipped_weights_dir() -> Path:
@@ -70,7 +104,162 @@ def check_feature(feature: str) -> None:
 
 
 class WeightsError(UsageError):
-    """A weights file is missing, corrupt, of another detector, or not in a safe format."""
+    """A weights file is missing, corrupt, of another detector, or not in a safe format.
+
+    The message is one line and starts with the file's path.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
+
+
+def read_weights_bytes(path: str | Path, limit: int) -> bytes:
+    """The bytes of the weights file ``path``: a regular file of at most ``limit`` bytes.
+
+    Raises:
+        WeightsError: missing, unreadable, not a regular file (a directory, ``/dev/zero``, a
+            FIFO: refused without blocking) or larger than ``limit``.
+    """
+    try:
+        return read_bounded(path, limit, "weights file")
+    except FileRefused as error:
+        raise WeightsError(f"{path}: cannot read weights: {error.reason}") from None
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number a weights file may hold")
+
+
+def parse_json(raw: bytes | str) -> Any:
+    """JSON text as Python values, strictly: ``NaN`` and ``Infinity`` are refused.
+
+    Raises:
+        ValueError: not UTF-8 JSON, nested too deeply, an integer of too many digits, or a
+            non-finite constant.
+    """
+    try:
+        text = raw.decode("utf-8") if isinstance(raw, bytes) else raw
+        return json.loads(text, parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply") from None
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+
+
+def check_integer(value: Any, name: str, low: int, high: int) -> int:
+    """``value`` if it is an integer (not a bool) in [low, high], else a ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name} must be an integer, got {_shown(value)}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}], got {_shown(value)}")
+    return int(value)
+
+
+def check_number(value: Any, name: str, low: float = -math.inf, high: float = math.inf, *,
+                 open_low: bool = False, open_high: bool = False) -> float:
+    """``value`` as a float if it is a finite number (not a bool) in the range, else a
+    ValueError naming it. ``open_low`` / ``open_high`` exclude the bounds."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a number, got {_shown(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond float's range
+        number = math.inf
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {_shown(value)}")
+    if number < low or number > high or (open_low and number == low) or \
+            (open_high and number == high):
+        brackets = ("(" if open_low else "[", ")" if open_high else "]")
+        raise ValueError(f"{name} must be in {brackets[0]}{low:g}, {high:g}{brackets[1]}, got "
+                         f"{_shown(value)}")
+    return number
+
+
+def check_probability_threshold(value: Any, name: str = "threshold") -> float:
+    """A flag threshold: a finite number strictly between 0 and 1."""
+    return check_number(value, name, 0.0, 1.0, open_low=True, open_high=True)
+
+
+def check_array(array: np.ndarray, name: str, shape: tuple[int, ...] | None = None, *,
+                magnitude: float = MAX_WEIGHT_MAGNITUDE, low: float | None = None) -> None:
+    """Check a float array from a weights file: its shape (when given), every element finite,
+    at most ``magnitude`` in absolute value and at least ``low`` (when given).
+
+    Raises:
+        ValueError: naming ``name`` and the first problem.
+    """
+    if shape is not None and tuple(array.shape) != tuple(shape):
+        raise ValueError(f"{name} has shape {tuple(array.shape)}, expected {tuple(shape)}")
+    if array.size == 0:
+        return
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} holds NaN or infinite values")
+    largest = float(np.abs(array).max())
+    if largest > magnitude:
+        raise ValueError(f"{name} holds {largest:g}, beyond the limit of {magnitude:g}")
+    if low is not None and float(array.min()) < low:
+        raise ValueError(f"{name} holds {float(array.min()):g}, under the least allowed "
+                         f"{low:g}")
+
+
+def check_header(payload: dict[str, Any]) -> tuple[int, float]:
+    """The ``window_size`` and ``threshold`` of a weights file's header, checked.
+
+    Raises:
+        KeyError, ValueError: a field is missing, not a number or out of range.
+    """
+    return (check_integer(payload["window_size"], "window_size", 2, MAX_WINDOW_SIZE),
+            check_probability_threshold(payload["threshold"]))
+
+
+def check_archive(data: bytes, limit: int) -> None:
+    """Check a zip archive (a torch weights file, an .npz) before any reader parses it: its
+    central directory at most :data:`MAX_ARCHIVE_DIRECTORY_BYTES` and
+    :data:`MAX_ARCHIVE_MEMBERS` entries, and its members' declared (uncompressed) sizes at most
+    ``limit`` bytes together, so neither a huge directory nor a compression bomb can exhaust
+    memory. Readers decompress no more than a member's declared size.
+
+    Raises:
+        ValueError: not a zip archive, or beyond one of the limits.
+    """
+    end = data.rfind(b"PK\x05\x06", max(0, len(data) - 22 - 65535))
+    if end < 0 or len(data) < end + 22:
+        raise ValueError("not a zip archive (no end record)")
+    entries = int.from_bytes(data[end + 10:end + 12], "little")
+    directory = int.from_bytes(data[end + 12:end + 16], "little")
+    locator = end - 20
+    if locator >= 0 and data[locator:locator + 4] == b"PK\x06\x07":  # zip64: its values rule
+        record = locator - 56
+        if record < 0 or data[record:record + 4] != b"PK\x06\x06":
+            raise ValueError("a zip64 locator without its end record")
+        entries = int.from_bytes(data[record + 32:record + 40], "little")
+        directory = int.from_bytes(data[record + 40:record + 48], "little")
+    if entries > MAX_ARCHIVE_MEMBERS or directory > MAX_ARCHIVE_DIRECTORY_BYTES:
+        raise ValueError(f"an archive directory of {entries} entries and {directory} bytes, "
+                         f"beyond the limits of {MAX_ARCHIVE_MEMBERS} and "
+                         f"{MAX_ARCHIVE_DIRECTORY_BYTES}")
+    with zipfile.ZipFile(BytesIO(data)) as archive:
+        members = archive.infolist()
+    if len(members) > MAX_ARCHIVE_MEMBERS:
+        raise ValueError(f"an archive of {len(members)} members, beyond the limit of "
+                         f"{MAX_ARCHIVE_MEMBERS}")
+    declared = sum(member.file_size for member in members)
+    if declared > limit:
+        raise ValueError(f"archive members of {declared} bytes uncompressed, beyond the limit "
+                         f"of {limit}")
+
+
+def error_reason(error: BaseException) -> str:
+    """The first line of an exception's message (or its type), at most 160 characters, for a
+    one-line WeightsError about a reader's failure."""
+    lines = str(error).strip().splitlines()
+    return (lines[0] if lines else type(error).__name__)[:160]
+
+
+def _shown(value: Any) -> str:
+    """``value`` for an error message: its repr, cut to 40 characters."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def check_windows(windows: np.ndarray, window_size: int) -> np.ndarray:
@@ -102,8 +291,8 @@ class WindowDetector:
     AUGMENTED_TRAINING = True
 
     def __init__(self, window_size: int = 20, threshold: float = 0.5):
-        if window_size < 2:
-            raise ValueError(f"window_size must be at least 2, got {window_size}")
+        if not 2 <= window_size <= MAX_WINDOW_SIZE:
+            raise ValueError(f"window_size must be in [2, {MAX_WINDOW_SIZE}], got {window_size}")
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"threshold must be in (0, 1), got {threshold}")
         self.window_size = int(window_size)
@@ -140,6 +329,24 @@ class WindowDetector:
         return {"format": self.FORMAT, "window_size": self.window_size,
                 "threshold": self.threshold}
 
+    @classmethod
+    def check(cls, params: dict[str, Any]) -> list[str]:
+        """Problems with a tree file's (already type-checked) parameters that only building
+        the detector finds: its weights file missing, not a regular file, too large, of
+        another detector, or with a value out of range. ``bt-assembly validate`` calls it for
+        every chosen slip detector (the same contract as a fault type's ``check``).
+
+        Returns:
+            One-line problems; empty when the detector builds.
+        """
+        try:
+            cls(**params)
+        except UsageError as error:  # WeightsError included
+            return [str(error)]
+        except (ValueError, TypeError) as error:
+            return [one_line(f"{type(error).__name__}: {error}")]
+        return []
+
 
 def write_weights(path: str | Path, payload: dict[str, Any]) -> None:
     """Write a JSON weights file (atomically: a crash leaves the old file or none)."""
@@ -156,17 +363,22 @@ def read_weights(path: str | Path, expected_format: str) -> dict[str, Any]:
     Raises:
         WeightsError: missing, not JSON (a pickle, for one), or another detector's format.
     """
-    path = Path(path)
+    return json_weights(read_weights_bytes(path, MAX_JSON_WEIGHTS_BYTES), path, expected_format)
+
+
+def json_weights(raw: bytes, path: str | Path, expected_format: str) -> dict[str, Any]:
+    """The JSON weights ``raw`` (read from ``path``), checked to be of ``expected_format``.
+
+    Raises:
+        WeightsError: not strict JSON, or another detector's format.
+    """
     try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise WeightsError(f"{path}: cannot read weights: {error.strerror or error}") from None
-    try:
-        payload = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
+        payload = parse_json(raw)
+    except ValueError:
         raise WeightsError(f"{path}: not a bt-assembly weights file (expected JSON of format "
                            f"{expected_format}; pickles and other formats are refused)") from None
     if not isinstance(payload, dict) or payload.get("format") != expected_format:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise WeightsError(f"{path}: weights of format {found!r}, expected {expected_format!r}")
+        raise WeightsError(f"{path}: weights of format {_shown(found)}, expected "
+                           f"{expected_format!r}")
     return payload

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..tree.params import REQUIRED, Param
+from .detector import MAX_WINDOW_SIZE
 
 COMBINERS = ("mean", "max")
 
@@ -104,14 +105,47 @@ class EnsembleDetector:
         """
         for index, member in enumerate(self.members):
             self._latest[index] = member.update(force_n)
+        self._check(self._latest)
         if np.isnan(self._latest).any():
             return math.nan
         return float(self._combined(self._latest, axis=0))
 
+    @property
+    def window_size(self) -> int:
+        """Samples after which every member has a full window (the largest member window;
+        :data:`~bt_assembly.slip.detector.MAX_WINDOW_SIZE` for a member that declares none):
+        the ensemble's output is NaN before, and must not be after."""
+        sizes = [getattr(m, "window_size", MAX_WINDOW_SIZE) for m in self.members]
+        return max(s if isinstance(s, int) and 1 <= s <= MAX_WINDOW_SIZE else MAX_WINDOW_SIZE
+                   for s in sizes)
+
     def predict_proba(self, windows: np.ndarray) -> np.ndarray:
-        """Combined probabilities of windows of shape (n, w); every member must take ``w``."""
-        return self._combined(np.stack([np.asarray(m.predict_proba(windows), dtype=float)
-                                        for m in self.members]), axis=0)
+        """Combined probabilities of windows of shape (n, w); every member must take ``w``.
+
+        Raises:
+            ValueError: a member returned something other than probabilities in [0, 1].
+        """
+        probabilities = np.stack([np.asarray(m.predict_proba(windows), dtype=float)
+                                  for m in self.members])
+        self._check(probabilities, batch=True)
+        return self._combined(probabilities, axis=0)
+
+    def _check(self, probabilities: np.ndarray, batch: bool = False) -> None:
+        """Refuse a member's output outside [0, 1] (NaN is let through while streaming: a
+        window filling, which the slip guard bounds by :attr:`window_size`): the mean would
+        hide it (-6.6 beside 0.9 averages to a valid-looking probability).
+
+        Raises:
+            ValueError: naming the member and its value.
+        """
+        bad = ~((probabilities >= 0.0) & (probabilities <= 1.0))
+        if not batch:
+            bad &= ~np.isnan(probabilities)
+        if bad.any():
+            index = int(np.argwhere(bad)[0][0])
+            value = probabilities[index][bad[index]][0] if batch else probabilities[index]
+            raise ValueError(f"ensemble member {index} ({type(self.members[index]).__name__}) "
+                             f"returned {float(value)!r}, not a probability in [0, 1]")
 
     def predict(self, windows: np.ndarray) -> np.ndarray:
         """0/1 flags: probability at or above :attr:`threshold`."""

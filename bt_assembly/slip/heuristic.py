@@ -12,20 +12,31 @@ that the probability crosses 0.5 exactly at the threshold and detectors can shar
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from ..tree.params import Param
 from .detector import (
+    MAX_WINDOW_SIZE,
     WeightsError,
     WindowDetector,
+    check_integer,
+    check_number,
+    check_probability_threshold,
     check_windows,
     read_weights,
     resolve_weights,
     write_weights,
 )
 from .windows import features
+
+#: The largest factor (threshold over the largest no-slip gradient) a weights file may hold.
+MAX_FACTOR = 1e3
+#: The largest gradient threshold (N/s) a weights file may hold: far above any load cell's
+#: slew (the shipped ones are 186 and 631 N/s).
+MAX_THRESHOLD_N_S = 1e9
 
 
 class GradientHeuristic(WindowDetector):
@@ -52,12 +63,17 @@ class GradientHeuristic(WindowDetector):
     def __init__(self, window_size: int = 20, factor: float = 3.0,
                  threshold_n_s: float | None = None, weights: str | None = None):
         super().__init__(window_size)
+        if not (math.isfinite(factor) and factor > 0):
+            raise ValueError(f"factor must be a finite number > 0, got {factor!r}")
+        if threshold_n_s is not None and not (math.isfinite(threshold_n_s) and threshold_n_s > 0):
+            raise ValueError(f"threshold_n_s must be a finite number > 0, got {threshold_n_s!r}")
         self.factor = float(factor)
         self.threshold_n_s = threshold_n_s
         weights = resolve_weights(weights, "heuristic", ".json")
         if weights is not None:
             loaded = self.load(weights)
-            self.window_size, self.factor = loaded.window_size, loaded.factor
+            WindowDetector.__init__(self, loaded.window_size)  # the file's window, its buffer
+            self.factor = loaded.factor
             self.threshold_n_s = loaded.threshold_n_s
 
     def fit(self, windows: np.ndarray, labels: np.ndarray) -> None:
@@ -88,9 +104,25 @@ class GradientHeuristic(WindowDetector):
 
     @classmethod
     def load(cls, path: str | Path) -> GradientHeuristic:
+        """Read weights written by :meth:`save`, every value checked before use.
+
+        Raises:
+            WeightsError: unreadable, not this detector's JSON, a field missing, or out of
+                range: ``window_size`` in [2, :data:`MAX_WINDOW_SIZE`], ``threshold`` in (0, 1),
+                ``factor`` in (0, :data:`MAX_FACTOR`], ``threshold_n_s`` in
+                (0, :data:`MAX_THRESHOLD_N_S`] (a NaN or negative threshold would never flag).
+        """
         payload = read_weights(path, cls.FORMAT)
         try:
-            return cls(window_size=int(payload["window_size"]), factor=float(payload["factor"]),
-                       threshold_n_s=float(payload["threshold_n_s"]))
-        except (KeyError, TypeError, ValueError) as error:
+            window_size = check_integer(payload["window_size"], "window_size", 2,
+                                        MAX_WINDOW_SIZE)
+            if "threshold" in payload:
+                check_probability_threshold(payload["threshold"])
+            factor = check_number(payload["factor"], "factor", 0.0, MAX_FACTOR, open_low=True)
+            threshold_n_s = check_number(payload["threshold_n_s"], "threshold_n_s", 0.0,
+                                         MAX_THRESHOLD_N_S, open_low=True)
+        except KeyError as error:
+            raise WeightsError(f"{path}: malformed heuristic weights: missing {error}") from None
+        except (TypeError, ValueError) as error:
             raise WeightsError(f"{path}: malformed heuristic weights: {error}") from None
+        return cls(window_size=window_size, factor=factor, threshold_n_s=threshold_n_s)

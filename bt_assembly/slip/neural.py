@@ -57,7 +57,7 @@ rounding (at most 1.3e-6 in probability over 12,200 rig windows, on every shippe
 from __future__ import annotations
 
 import math
-import pickle
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
@@ -65,12 +65,21 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..files import MAX_TENSOR_WEIGHTS_BYTES
 from .detector import (
+    MAX_INPUT_SCALE,
+    MAX_WEIGHT_MAGNITUDE,
+    MIN_INPUT_SCALE,
     TRAINED_DETECTOR_PARAMS,
     WeightsError,
     WindowDetector,
+    check_archive,
     check_feature,
+    check_header,
+    check_number,
     check_windows,
+    error_reason,
+    read_weights_bytes,
     resolve_weights,
 )
 from .windows import FEATURE_KINDS, FLAT_RANGE_N, SAMPLE_RATE_HZ, feature_length, features
@@ -167,10 +176,10 @@ class NeuralDetector(WindowDetector):
         weights = resolve_weights(weights, architecture, ".pt")
         if weights is not None:
             payload = _read(weights, self.FORMAT)
-            if payload.get("architecture") != architecture:
+            if payload["architecture"] != architecture:
                 raise WeightsError(f"{weights}: weights do not match a {architecture} detector "
-                                   f"(they are a {payload.get('architecture')}'s)")
-            self._restore(payload, weights)
+                                   f"(they are a {payload['architecture']}'s)")
+            self._restore(payload)
             self.threshold = threshold
 
     # -- training ----------------------------------------------------------------------
@@ -192,7 +201,9 @@ class NeuralDetector(WindowDetector):
         if len(raw) != len(labels):
             raise ValueError(f"{len(raw)} windows but {len(labels)} labels")
         self.mean = float(raw.mean())
-        self.scale = float(raw.std()) or 1.0
+        self.scale = float(raw.std())
+        if not self.scale >= MIN_INPUT_SCALE:  # constant inputs: a weights file may not hold it
+            self.scale = 1.0
         torch.manual_seed(self.seed)
         generator = torch.Generator().manual_seed(self.seed)
         self.network = _network(self.architecture)
@@ -302,32 +313,24 @@ class NeuralDetector(WindowDetector):
 
     @classmethod
     def load(cls, path: str | Path) -> NeuralDetector:
+        """Read weights written by :meth:`save` (checked by :func:`_read`)."""
         payload = _read(path, cls.FORMAT)
-        detector = NeuralDetector(architecture=str(payload.get("architecture", "lstm")),
-                                  feature=str(payload.get("feature", "force")),
-                                  window_size=int(payload.get("window_size", 20)))
-        detector._restore(payload, path)
+        detector = NeuralDetector(architecture=payload["architecture"],
+                                  feature=payload["feature"],
+                                  window_size=payload["window_size"])
+        detector._restore(payload)
         return detector
 
-    def _restore(self, payload: dict[str, Any], path: str | Path) -> None:
-        try:
-            self.architecture = str(payload["architecture"])
-            self.feature = str(payload["feature"])
-            self.scaling = str(payload.get("scaling", "dataset"))
-            self.window_size = int(payload["window_size"])
-            self.threshold = float(payload["threshold"])
-            self.mean, self.scale = float(payload["mean"]), float(payload["scale"])
-            self.network = _network(self.architecture)
-            self.network.load_state_dict(payload["state_dict"])
-        except (KeyError, TypeError, ValueError, RuntimeError) as error:
-            message = str(error).splitlines()[0]
-            raise WeightsError(f"{path}: weights do not match a {payload.get('architecture')} "
-                               f"detector: {message}") from None
-        if self.scaling not in SCALINGS:
-            raise WeightsError(f"{path}: unknown input scaling {self.scaling!r}")
-        if self.feature not in FEATURE_KINDS or feature_length(self.feature,
-                                                               self.window_size) < 1:
-            raise WeightsError(f"{path}: unknown input feature {self.feature!r}")
+    def _restore(self, payload: dict[str, Any]) -> None:
+        """Take the values of a weights file checked by :func:`_read`."""
+        self.architecture = payload["architecture"]
+        self.feature = payload["feature"]
+        self.scaling = payload["scaling"]
+        self.window_size = payload["window_size"]
+        self.threshold = payload["threshold"]
+        self.mean, self.scale = payload["mean"], payload["scale"]
+        self.network = _network(self.architecture)
+        self.network.load_state_dict(payload["state_dict"])
         self.network.eval()
         self.trained = True
         self.__init_stream()
@@ -565,20 +568,97 @@ class _CnnStream(_Stream):
         return self._output(self._head, self._pooled)
 
 
+#: The tensor dtypes a weights file may hold (the network's are float32).
+_FLOAT_DTYPES = (torch.float16, torch.bfloat16, torch.float32, torch.float64)
+
+
 def _read(path: str | Path, expected: str) -> dict[str, Any]:
-    path = Path(path)
+    """The checked contents of a neural weights file: ``format``, ``architecture``,
+    ``feature``, ``scaling``, ``window_size``, ``threshold``, ``mean``, ``scale`` and the
+    ``state_dict``.
+
+    The file is read whole first (a regular file of at most
+    :data:`~bt_assembly.files.MAX_TENSOR_WEIGHTS_BYTES`), its zip archive checked
+    (:func:`~bt_assembly.slip.detector.check_archive`) and loaded with
+    ``torch.load(weights_only=True)``; then every value is checked: a known architecture,
+    feature and scaling, the header in range, ``mean`` within :data:`MAX_WEIGHT_MAGNITUDE` and
+    ``scale`` in [:data:`MIN_INPUT_SCALE`, :data:`MAX_INPUT_SCALE`], and exactly the
+    architecture's tensors (the fixed layer sizes of the module docstring), each a dense
+    floating-point tensor of the expected shape, finite and within
+    :data:`MAX_WEIGHT_MAGNITUDE`.
+
+    Raises:
+        WeightsError: one line naming ``path`` and the first problem.
+    """
+    data = read_weights_bytes(path, MAX_TENSOR_WEIGHTS_BYTES)
+    if data[:4] != b"PK\x03\x04":
+        raise WeightsError(f"{path}: not a safe bt-assembly weights file (not a torch zip "
+                           f"archive; pickles and other formats are refused)")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise WeightsError(f"{path}: cannot read weights: no such file") from None
-    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError) as error:
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise WeightsError(f"{path}: not a safe bt-assembly weights file ({reason[:160]})"
-                           ) from None
+        check_archive(data, MAX_TENSOR_WEIGHTS_BYTES)
+        payload = torch.load(BytesIO(data), map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises many kinds of error on garbage
+        raise WeightsError(f"{path}: not a safe bt-assembly weights file "
+                           f"({error_reason(error)})") from None
     if not isinstance(payload, dict) or payload.get("format") != expected:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise WeightsError(f"{path}: weights of format {found!r}, expected {expected!r}")
-    return payload
+        raise WeightsError(f"{path}: weights of format {str(found)[:40]!r}, expected "
+                           f"{expected!r}")
+    try:
+        return _checked(payload)
+    except KeyError as error:
+        raise WeightsError(f"{path}: weights do not match a "
+                           f"{str(payload.get('architecture'))[:20]} detector: missing {error}"
+                           ) from None
+    except (TypeError, ValueError) as error:
+        raise WeightsError(f"{path}: weights do not match a "
+                           f"{str(payload.get('architecture'))[:20]} detector: {error}"
+                           ) from None
+
+
+def _checked(payload: dict[str, Any]) -> dict[str, Any]:
+    """The values of a loaded weights payload, checked as :func:`_read` says (KeyError,
+    TypeError or ValueError naming the first problem)."""
+    names = {"architecture": ARCHITECTURES, "feature": FEATURE_KINDS, "scaling": SCALINGS}
+    values: dict[str, Any] = {}
+    for name, known in names.items():
+        value = payload.get(name, "dataset") if name == "scaling" else payload[name]
+        if not isinstance(value, str) or value not in known:
+            raise ValueError(f"unknown {name} {str(value)[:40]!r}; known: {', '.join(known)}")
+        values[name] = value
+    values["window_size"], values["threshold"] = check_header(payload)
+    if feature_length(values["feature"], values["window_size"]) < 1:
+        raise ValueError(f"a window of {values['window_size']} has no {values['feature']}")
+    values["mean"] = check_number(payload["mean"], "mean", -MAX_WEIGHT_MAGNITUDE,
+                                  MAX_WEIGHT_MAGNITUDE)
+    values["scale"] = check_number(payload["scale"], "scale", MIN_INPUT_SCALE, MAX_INPUT_SCALE)
+    state = payload["state_dict"]
+    if not isinstance(state, dict):
+        raise ValueError(f"state_dict must be a mapping of tensors, got {type(state).__name__}")
+    expected = _network(values["architecture"]).state_dict()
+    unexpected = [str(k)[:40] for k in state if k not in expected]
+    missing = [k for k in expected if k not in state]
+    if unexpected or missing:
+        raise ValueError(f"state_dict: missing {missing or 'none'}, unexpected "
+                         f"{unexpected[:3] or 'none'}")
+    for key, reference in expected.items():
+        tensor = state[key]
+        if not isinstance(tensor, torch.Tensor) or tensor.layout != torch.strided \
+                or tensor.dtype not in _FLOAT_DTYPES or tensor.device.type != "cpu":
+            shown = f"a {tensor.dtype} {tensor.layout} tensor" \
+                if isinstance(tensor, torch.Tensor) else type(tensor).__name__
+            raise ValueError(f"{key} must be a dense floating-point tensor, got {shown}")
+        if tensor.shape != reference.shape:
+            raise ValueError(f"{key} has shape {tuple(tensor.shape)}, expected "
+                             f"{tuple(reference.shape)}")
+        if not bool(torch.isfinite(tensor).all()):
+            raise ValueError(f"{key} holds NaN or infinite values")
+        largest = float(tensor.abs().max()) if tensor.numel() else 0.0
+        if largest > MAX_WEIGHT_MAGNITUDE:
+            raise ValueError(f"{key} holds {largest:g}, beyond the limit of "
+                             f"{MAX_WEIGHT_MAGNITUDE:g}")
+    values["state_dict"] = {key: state[key] for key in expected}
+    return values
 
 
 class _deterministic:
