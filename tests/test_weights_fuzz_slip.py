@@ -207,7 +207,8 @@ def _npz_mutation(data: st.DataObject) -> bytes:
             if array.dtype.kind == "f":
                 flat[index] = float(value)
             else:
-                flat[index] = int(value) if math.isfinite(value) else 0
+                flat[index] = int(max(-(2 ** 62), min(2 ** 62, value))) \
+                    if math.isfinite(value) else 0
         elif how == "dtype":
             arrays[key] = array.astype(data.draw(st.sampled_from(
                 [np.float32, np.int32, np.uint64, np.bool_, np.complex64, np.int8]),
