@@ -149,6 +149,8 @@ class EpisodeResult:
         grip_limit_n: the scene's grip force limit (null for a scene without one).
         scenario: the fault scenario (null without faults).
         faults_started: the injected faults that started (``faults/<index>:<type>``).
+        detector_faults: the guard's ``detector_fault`` events (its detector gave something
+            that is not a probability).
     """
 
     seed: int
@@ -179,6 +181,7 @@ class EpisodeResult:
     grip_limit_n: float | None = None
     scenario: str | None = None
     faults_started: list[str] = field(default_factory=list)
+    detector_faults: int = 0
 
 
 def classify_safety(result: EpisodeResult, dropped: bool) -> tuple[str, list[str]]:
@@ -357,7 +360,7 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     monitor = TaskMonitor(push_target_m=push_target_m)
     records: list[dict[str, Any]] = []
     outcome = "TICK_LIMIT"
-    sensor_faults = corrective = 0
+    sensor_faults = detector_faults = corrective = 0
     started_faults: list[str] = []
     crash = None
     try:
@@ -372,6 +375,8 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
             for event in record["events"]:
                 if event["kind"] == "sensor_fault":
                     sensor_faults += 1
+                elif event["kind"] == "detector_fault":
+                    detector_faults += 1
                 elif event["kind"] == "fault_start":
                     started_faults.append(event["node"])
                 elif event["kind"] == "fault" and event["node"] == WORLD_PATH:
@@ -416,7 +421,7 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
         wall_s=round(time.perf_counter() - started, 3),
         peak_true_grip_n=round(float(getattr(world, "peak_grip_force_n", 0.0)), 3),
         grip_limit_n=limit, scenario=faults[1] if faults else None,
-        faults_started=started_faults)
+        faults_started=started_faults, detector_faults=detector_faults)
     result.safety, result.unsafe_reasons = classify_safety(result, monitor.dropped)
     return result
 
@@ -448,7 +453,8 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     ``failures`` (reason -> count); totals of ``true_slips``, ``micro_slips``,
     ``unguarded_slips``,
     ``slips_detected``, ``slip_declarations``, ``incipient_declarations``,
-    ``false_declarations``, ``corrective_actions`` and ``sensor_faults``;
+    ``false_declarations``, ``corrective_actions``, ``sensor_faults`` and
+    ``detector_faults``;
     ``median_latency_s`` and ``median_slip_distance_mm`` (over detected slips, null when
     none); ``mean_grip_n`` and ``peak_grip_n`` (means over episodes); ``mean_simulated_s``
     and ``mean_wall_s``; ``safety`` (``succeeded``, ``failed_safe``, ``failed_unsafe``
@@ -482,6 +488,7 @@ def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
                                         "slip_declarations",
                                         "incipient_declarations", "false_declarations",
                                         "corrective_actions", "sensor_faults")},
+        "detector_faults": int(sum(e.get("detector_faults", 0) for e in episodes)),
         "median_latency_s": float(np.median(latencies)) if latencies else None,
         "median_slip_distance_mm": float(np.median(distances)) if distances else None,
         "mean_grip_n": mean("mean_grip_n"), "peak_grip_n": mean("peak_grip_n"),

@@ -143,8 +143,10 @@ def test_summary_counts_and_reasons():
             "sensor_faults": 0, "peak_grip_n": 12.0, "mean_grip_n": 6.0, "simulated_s": 40.0,
             "wall_s": 4.0}
     failed = {**base, "success": False, "failed_node": "root/mate",
-              "failure_reason": "magnets did not latch", "detection_latency_s": [0.5]}
+              "failure_reason": "magnets did not latch", "detection_latency_s": [0.5],
+              "detector_faults": 2}
     summary = summarize([base, base, failed])
+    assert summary["detector_faults"] == 2  # records without the key (older ones) count 0
     assert summary["successes"] == 2 and summary["episodes"] == 3
     assert summary["failures"] == {"root/mate: magnets did not latch": 1}
     assert summary["median_latency_s"] == pytest.approx(0.3)
