@@ -268,6 +268,15 @@ def test_a_zip_whose_entries_inflate_past_the_limit_is_refused(tmp_path, monkeyp
     refused(path, "entries hold more than 1048576 bytes")
 
 
+def test_a_flipped_byte_in_the_tensors_is_refused_by_its_checksum(tmp_path):
+    # torch reads a zip record without checking its CRC: the flip would become a changed weight
+    path = weights(tmp_path)
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x40
+    path.write_bytes(bytes(data))
+    refused(path, "does not match its checksum")
+
+
 def _non_regular(tmp_path, kind, which):
     """A weights file whose ``.pt`` or ``.json`` (``which``) is ``/dev/zero``, a FIFO or a
     directory, the other one a regular copy of the shipped file."""

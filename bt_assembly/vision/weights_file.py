@@ -35,11 +35,13 @@ that names the file and, where there is one, the key or tensor.
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
 import json
 import math
 import warnings
 import zipfile
+import zlib
 from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
@@ -69,7 +71,7 @@ MAX_NAME_CHARS = 32
 #: The training image size: a multiple of 32 within these bounds.
 MIN_IMGSZ, MAX_IMGSZ = 32, 1280
 #: The longest model yaml text read (the project's is about 1.2 kB).
-MAX_MODEL_YAML_CHARS = 64 * 1024
+MAX_MODEL_YAML_CHARS = 16 * 1024
 #: The model-yaml numbers a weights file may choose, with their bounds (low exclusive for
 #: floats, inclusive for ints; high inclusive). The bounds keep the network at most the size of
 #: ultralytics' nano scale (width 0.25, depth 0.33), so a file cannot make the loader build a
@@ -121,16 +123,22 @@ def _quoted(value: Any, limit: int = 40) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
+def _safe_load(text: str) -> Any:
+    """``yaml.safe_load``, with libyaml's parser where PyYAML has it (the same safe
+    constructors, about ten times faster)."""
+    import yaml
+
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+
+
 @lru_cache(maxsize=1)
-def _project_architecture_text() -> str:
-    return MODEL_YAML.read_text(encoding="utf-8")
+def _project_architecture() -> dict[str, Any]:
+    return _safe_load(MODEL_YAML.read_text(encoding="utf-8"))
 
 
 def project_architecture() -> dict[str, Any]:
     """The project's own network definition (``weights/block_obb.yaml``), a fresh copy."""
-    import yaml
-
-    return yaml.safe_load(_project_architecture_text())
+    return copy.deepcopy(_project_architecture())
 
 
 def _difference(expected: Any, actual: Any, where: str) -> str | None:
@@ -192,14 +200,12 @@ def check_model_yaml(model_yaml: Any, classes: int, source: str = "weights") -> 
         UsageError: the text is not a string, too long, not YAML, or differs from the
             project's architecture elsewhere (the first difference named).
     """
-    import yaml
-
     if not isinstance(model_yaml, str):
         raise _refuse(source, f"model yaml must be a string, got {type(model_yaml).__name__}")
     if len(model_yaml) > MAX_MODEL_YAML_CHARS:
         raise _refuse(source, f"model yaml is longer than {MAX_MODEL_YAML_CHARS} characters")
     try:
-        parsed = yaml.safe_load(model_yaml)
+        parsed = _safe_load(model_yaml)
     except Exception as error:  # YAMLError, RecursionError on deep nesting, ...
         reason = (str(error).splitlines() or [type(error).__name__])[0][:120]
         raise _refuse(source, f"model yaml is not valid YAML ({reason})") from None
@@ -304,23 +310,30 @@ def read_metadata(path: str | Path, source: str | None = None) -> dict[str, Any]
 
 def _check_archive(data: io.BytesIO, source: str) -> None:
     """Refuse a tensors file that is no zip archive (torch's legacy format allocates the sizes
-    its header claims) or whose entries would inflate past the tensor limit."""
+    its header claims), whose entries would inflate past the tensor limit, or whose entries do
+    not match their checksums (torch itself reads the records without checking them, so a
+    flipped byte would otherwise become a changed weight)."""
     if not data.getvalue().startswith(b"PK\x03\x04"):
         raise _refuse(source, "corrupted or not a tensors-only file (not a torch zip archive)")
     try:
         with zipfile.ZipFile(data) as archive:
             entries = archive.infolist()
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as error:
+            if len(entries) > MAX_ARCHIVE_ENTRIES:
+                raise _refuse(source, f"corrupted or not a tensors-only file (more than "
+                              f"{MAX_ARCHIVE_ENTRIES} archive entries)")
+            if sum(entry.file_size for entry in entries) > MAX_TENSOR_WEIGHTS_BYTES:
+                raise _refuse(source, f"corrupted or not a tensors-only file (its entries "
+                              f"hold more than {MAX_TENSOR_WEIGHTS_BYTES} bytes)")
+            bad = archive.testzip()  # reads every entry in chunks, checking its CRC
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, ValueError, OSError,
+            EOFError, RuntimeError, zlib.error) as error:
         reason = (str(error).splitlines() or [type(error).__name__])[0][:120]
         raise _refuse(source, f"corrupted or not a tensors-only file ({reason})") from None
     finally:
         data.seek(0)
-    if len(entries) > MAX_ARCHIVE_ENTRIES:
-        raise _refuse(source, f"corrupted or not a tensors-only file (more than "
-                      f"{MAX_ARCHIVE_ENTRIES} archive entries)")
-    if sum(entry.file_size for entry in entries) > MAX_TENSOR_WEIGHTS_BYTES:
-        raise _refuse(source, f"corrupted or not a tensors-only file (its entries hold more "
-                      f"than {MAX_TENSOR_WEIGHTS_BYTES} bytes)")
+    if bad is not None:
+        raise _refuse(source, f"corrupted or not a tensors-only file (entry {_quoted(bad, 80)} "
+                      "does not match its checksum)")
 
 
 def check_tensor(key: str, value: Any, source: str = "weights"):
@@ -350,9 +363,10 @@ def check_tensor(key: str, value: Any, source: str = "weights"):
     if dtype in INT_DTYPES:
         return value.clone()
     value = value.float()
-    if not bool(torch.isfinite(value).all()):
+    largest = float(value.abs().max()) if value.numel() else 0.0  # NaN when any is NaN
+    if not math.isfinite(largest):
         raise _refuse(source, f"{name} holds NaN or infinite values")
-    if value.numel() and float(value.abs().max()) > MAX_WEIGHT:
+    if largest > MAX_WEIGHT:
         raise _refuse(source, f"{name} holds values beyond +-{MAX_WEIGHT:g} (the format stores "
                       "half precision)")
     return value
@@ -445,20 +459,31 @@ def build_network(model_yaml: str, names: list[str], state_dict: dict | None = N
                       ) from None
     network.names = dict(enumerate(names))
     if state_dict is not None:
-        expected = network.state_dict()
-        missing = sorted(set(expected) - set(state_dict))
-        unexpected = sorted(set(state_dict) - set(expected))
-        wrong = [k for k in expected if k in state_dict
-                 and tuple(state_dict[k].shape) != tuple(expected[k].shape)]
-        if missing or unexpected or wrong:
-            first = (missing or unexpected or wrong)[0]
-            detail = (f"{len(missing)} missing, {len(unexpected)} unexpected, "
-                      f"{len(wrong)} mis-shaped tensors; first {_quoted(first, 80)}")
-            raise _refuse(source, f"the tensors do not fit the network ({detail})")
-        for key, value in expected.items():
-            if value.is_floating_point() != state_dict[key].is_floating_point():
-                raise _refuse(source, f"tensor {_quoted(key, 80)} has dtype "
-                              f"{str(state_dict[key].dtype).removeprefix('torch.')}, the "
-                              f"network's is {str(value.dtype).removeprefix('torch.')}")
+        check_fit(network.state_dict(), state_dict, source)
         network.load_state_dict(state_dict, strict=True)
     return network
+
+
+def check_fit(expected: dict, state_dict: dict, source: str = "weights") -> None:
+    """Check that ``state_dict`` (tensors checked by :func:`check_tensor`) has exactly the
+    tensors of the network whose state dict is ``expected``: the same names, shapes, and
+    floating point where the network's are.
+
+    Raises:
+        UsageError: the counts of missing, unexpected and mis-shaped tensors and the first one,
+            or the first tensor of the wrong kind.
+    """
+    missing = sorted(set(expected) - set(state_dict))
+    unexpected = sorted(set(state_dict) - set(expected))
+    wrong = [k for k in expected if k in state_dict
+             and tuple(state_dict[k].shape) != tuple(expected[k].shape)]
+    if missing or unexpected or wrong:
+        first = (missing or unexpected or wrong)[0]
+        detail = (f"{len(missing)} missing, {len(unexpected)} unexpected, "
+                  f"{len(wrong)} mis-shaped tensors; first {_quoted(first, 80)}")
+        raise _refuse(source, f"the tensors do not fit the network ({detail})")
+    for key, value in expected.items():
+        if value.is_floating_point() != state_dict[key].is_floating_point():
+            raise _refuse(source, f"tensor {_quoted(key, 80)} has dtype "
+                          f"{str(state_dict[key].dtype).removeprefix('torch.')}, the "
+                          f"network's is {str(value.dtype).removeprefix('torch.')}")
