@@ -329,3 +329,19 @@ def test_a_hostile_weights_file_in_a_tree_ends_run_with_one_line(tmp_path):
     assert len(lines) == 1 and str(path) in lines[0] and "activation" in lines[0], lines
     assert "tick" not in result.stdout  # failed while starting, before the first tick
     assert not marker.exists()
+
+
+def test_ultralytics_restricted_construction_is_on_while_building(monkeypatch):
+    tasks = pytest.importorskip("ultralytics.nn.tasks")
+    if not hasattr(tasks, "_SafeLoad"):
+        pytest.skip("this ultralytics has no restricted construction")
+    seen = []
+    original = tasks.parse_model
+
+    def spy(*args, **kwargs):
+        seen.append(tasks._SafeLoad.restricted())
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(tasks, "parse_model", spy)
+    build_network(SHIPPED_META["model_yaml"], SHIPPED_META["names"])
+    assert seen == [True] and not tasks._SafeLoad.restricted()
