@@ -25,9 +25,11 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow
 
-# the long property-based fuzz runs: 10,000 inputs each for the tree loader and the command line
+# the long property-based fuzz runs: 10,000 inputs each for the tree loader, the command line,
+# the slip detectors' weights and the vision weights
 fuzz: $(STAMP)
-	$(BIN)/python -m pytest -m slow -k ten_thousand -rP tests/test_loader_fuzz.py tests/test_cli_fuzz.py
+	$(BIN)/python -m pytest -m slow -k ten_thousand -rP tests/test_loader_fuzz.py \
+	  tests/test_cli_fuzz.py tests/test_weights_fuzz_slip.py tests/test_weights_fuzz_vision.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -321,8 +321,9 @@ def test_a_hostile_weights_file_in_a_tree_ends_run_with_one_line(tmp_path):
         """))
     validated = cli("validate", str(tree))
     assert "Traceback" not in validated.stderr and not marker.exists()
-    if validated.returncode:  # validate may open the weights; then it says so in one line
-        assert len(validated.stderr.strip().splitlines()) == 1
+    assert validated.returncode == 2  # validate reads the weights, at the line choosing them
+    (line,) = validated.stderr.strip().splitlines()
+    assert line.startswith(f"{tree}:4:") and "activation" in line, line
     result = cli("run", str(tree))
     assert result.returncode != 0 and "Traceback" not in result.stderr
     lines = result.stderr.strip().splitlines()

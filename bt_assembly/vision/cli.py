@@ -74,10 +74,11 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
                       confidence=args.confidence)
     print(format_report(report))
     if args.record:
-        from .weights_file import DEFAULT_WEIGHTS, metadata_path
+        from .weights_file import DEFAULT_WEIGHTS, metadata_path, read_metadata
 
-        target = metadata_path(args.weights or DEFAULT_WEIGHTS)
-        metadata = json.loads(target.read_text())
+        weights = args.weights or DEFAULT_WEIGHTS
+        target = metadata_path(weights)
+        metadata = read_metadata(weights)  # bounded, strict, checked: the file evaluate loaded
         metadata["evaluation"] = {"command": "bt-assembly vision " + " ".join(
             shlex.quote(a) for a in _words(args)), **report}
         write_text(target, json.dumps(metadata, indent=1) + "\n")

@@ -19,6 +19,7 @@ dropped.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -113,6 +114,24 @@ class YoloObbDetector:
         predictions) is finite throughout."""
         prediction = raw[0] if isinstance(raw, (list, tuple)) else raw
         return bool(self._torch.isfinite(prediction).all())
+
+    @classmethod
+    def check(cls, params: dict[str, Any]) -> list[str]:
+        """Problems with a tree file's ``weights`` that only reading the file finds (missing,
+        not a regular file, too large, metadata or tensors that are not this format's, a model
+        yaml other than the project's architecture), without building the network.
+        ``bt-assembly validate`` calls it for the chosen block detector (the contract of a slip
+        detector's ``check``).
+
+        Returns:
+            One-line problems; empty when the weights load.
+        """
+        weights = params.get("weights")
+        try:
+            load_weights(Path(weights) if weights is not None else DEFAULT_WEIGHTS)
+        except UsageError as error:
+            return [str(error)]
+        return []
 
     def boxes(self, rgb: np.ndarray) -> np.ndarray:
         """Raw detections of an RGB image: (n, 7) rows ``x y w h angle score class`` in pixels."""
