@@ -4,7 +4,9 @@ plugin cannot change their outcome (tests that want others ask for them explicit
 from __future__ import annotations
 
 import os
+import signal
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -16,6 +18,22 @@ from bt_assembly.runner import Runner
 from bt_assembly.slip.detector import WindowDetector
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+@contextmanager
+def deadline(seconds: int = 10):
+    """Fail instead of hanging: a regression that blocks (a FIFO opened for reading blocks until
+    a writer comes) raises after ``seconds``, since SIGALRM interrupts the blocking call."""
+    def expired(signum, frame):
+        raise TimeoutError(f"still blocked after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 @pytest.fixture(scope="session")

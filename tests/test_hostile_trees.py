@@ -16,11 +16,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import resource
-import signal
 import subprocess
 import sys
 import textwrap
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -35,25 +33,10 @@ from bt_assembly.tree import yaml_source
 from bt_assembly.tree.loader import INCLUDE_ANYWHERE_ENV, load_tree, load_tree_text
 from bt_assembly.tree.params import MAX_DURATION_S
 
-from conftest import REPO
+from conftest import REPO, deadline
 
 #: An /etc/shadow-like file: YAML reads each line ending in ':' as a mapping key.
 SHADOW = "root:*:19000:0:99999:7:::\ndaemon:*:19000:0:99999:7:::\n"
-
-
-@contextmanager
-def deadline(seconds: int = 10):
-    """Fail instead of hanging (a FIFO opened for reading blocks until a writer comes)."""
-    def expired(signum, frame):
-        raise AssertionError(f"still blocked after {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, expired)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def bounded_cli(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
@@ -294,6 +277,8 @@ def test_the_grip_ceiling_is_the_scenes_and_the_readmes_20_n():
     assert GRIP_FORCE_CEILING_N == 20.0
     declared = {p.name: p for p in AssemblyWorld.PARAMS}["max_grip_force_n"]
     assert declared.maximum == declared.default == GRIP_FORCE_CEILING_N
-    assert "(20 N per jaw by default" in (REPO / "README.md").read_text(encoding="utf-8")
+    readme = " ".join((REPO / "README.md").read_text(encoding="utf-8").split())
+    assert "(20 N per jaw, for the paper's brittle in-situ materials: a ceiling a tree may " \
+        "lower, never raise" in readme
     with pytest.raises(UsageError, match="max_grip_force_n"):
         AssemblyWorld(max_grip_force_n=25.0)

@@ -15,10 +15,8 @@ import io
 import json
 import os
 import resource
-import signal
 import subprocess
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -38,20 +36,7 @@ from bt_assembly.runlog import (
 from bt_assembly.runner import EXIT_CODES
 from bt_assembly.tree import loader
 
-
-@contextmanager
-def deadline(seconds: int = 10):
-    """Fail instead of hanging (a FIFO opened for reading blocks until a writer comes)."""
-    def expired(signum, frame):
-        raise AssertionError(f"still blocked after {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, expired)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
+from conftest import deadline
 
 
 def bounded_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:

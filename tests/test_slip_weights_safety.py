@@ -15,7 +15,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import signal
 import zipfile
 from pathlib import Path
 
@@ -33,7 +32,7 @@ from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.heuristic import GradientHeuristic
 from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
 
-from conftest import CellPlugin, Recorder, cli
+from conftest import CellPlugin, Recorder, cli, deadline
 
 torch = pytest.importorskip("torch")
 
@@ -53,14 +52,8 @@ NAMES = sorted(KINDS)
 @pytest.fixture(autouse=True)
 def no_hang():
     """Fail a test that blocks (a FIFO read) instead of hanging the suite."""
-    def timeout(signum, frame):
-        raise TimeoutError("a weights reader blocked")
-
-    previous = signal.signal(signal.SIGALRM, timeout)
-    signal.alarm(60)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, previous)
+    with deadline(60):
+        yield
 
 
 def refused(cls, path, *match: str) -> str:

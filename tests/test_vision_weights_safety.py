@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import textwrap
 import zipfile
 
@@ -28,7 +27,7 @@ from bt_assembly.vision.weights_file import (
 )
 from bt_assembly.vision.yolo import YoloObbDetector
 
-from conftest import cli
+from conftest import cli, deadline
 
 SHIPPED_META = json.loads(metadata_path(DEFAULT_WEIGHTS).read_text())
 
@@ -37,14 +36,8 @@ SHIPPED_META = json.loads(metadata_path(DEFAULT_WEIGHTS).read_text())
 def bounded_time():
     """A regression that blocks (a FIFO opened for reading) fails after 30 s instead of hanging
     the suite: SIGALRM interrupts the blocking system call."""
-    def expired(signum, frame):
-        raise TimeoutError("the weights load did not finish within 30 s")
-
-    previous = signal.signal(signal.SIGALRM, expired)
-    signal.alarm(30)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, previous)
+    with deadline(30):
+        yield
 
 
 def weights(tmp_path, meta=None, state=None, name="w"):
