@@ -10,7 +10,7 @@ The public API for plugin authors and scripts:
 import logging
 import os
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 # MuJoCo picks its offscreen GL backend when it is first imported; EGL works on CPU-only
 # machines (Mesa). Set here, before anything can import mujoco, unless the user chose one.

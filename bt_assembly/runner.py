@@ -26,7 +26,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from . import __version__
+from ._version import __version__
 from .context import RunContext, SimClock
 from .errors import PluginError, UsageError
 from .plugins import Registry

@@ -66,6 +66,8 @@ from test_loader_fuzz import (
 )
 
 from bt_assembly import cli, load_registry, load_tree
+from bt_assembly.cli import args as cli_args
+from bt_assembly.cli import scene_commands
 from bt_assembly.resources import builtin_trees, resolve_tree
 from bt_assembly.runner import Runner
 
@@ -699,7 +701,7 @@ WORKERS: dict[tuple[str, ...], list[str]] = {
     ("eval",): ["bt_assembly.campaign.run_campaign",  # --faults: after the matrix was loaded
                 "bt_assembly.fault_campaign.run_campaign"],
     ("plot",): ["matplotlib.pyplot.subplots"],  # after the log was read and checked
-    ("scene", "render"): ["bt_assembly.cli._world"],
+    ("scene", "render"): ["bt_assembly.cli.scene_commands._world"],
     ("scene", "record"): ["bt_assembly.sim.world.AssemblyWorld",
                           "bt_assembly.sim.scripted.run_scripted_assembly"],
     ("scene", "calibrate-grip"): ["bt_assembly.sim.calibration.calibrate_grip"],
@@ -739,9 +741,10 @@ def guard(target: str) -> Callable[..., Any]:
 
 
 def _world(args: argparse.Namespace, name: str) -> Any:
-    cli._registry(args).get("scenes", name)  # the lookup: an unknown scene is a usage error
-    WORK_CALLS["bt_assembly.cli._world"] += 1
-    raise WorkStarted("bt_assembly.cli._world")  # building the world is the work
+    # the lookup: an unknown scene is a usage error
+    cli_args.chosen_registry(args).get("scenes", name)
+    WORK_CALLS["bt_assembly.cli.scene_commands._world"] += 1
+    raise WorkStarted("bt_assembly.cli.scene_commands._world")  # building the world is the work
 
 
 @dataclass
@@ -802,8 +805,8 @@ def env(tmp_path_factory) -> Iterator[Env]:
                     stub = types.ModuleType(module)
                     setattr(stub, target.rsplit(".", 1)[1], recorder(target))
                     patch.setitem(sys.modules, module, stub)
-                elif target == "bt_assembly.cli._world":
-                    patch.setattr(cli, "_world", _world)
+                elif target == "bt_assembly.cli.scene_commands._world":
+                    patch.setattr(scene_commands, "_world", _world)
                 else:
                     patch.setattr(target, recorder(target))
         for target in PROCESS_GUARDS:

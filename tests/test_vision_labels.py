@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
+from bt_assembly.cli import vision_commands as vision_cli
 from bt_assembly.errors import UsageError
-from bt_assembly.vision import cli as vision_cli
 from bt_assembly.vision.dataset import CLASS_NAMES, draw_labels, generate, read_manifest
 from bt_assembly.vision.scenes import ObservationRenderer, project, top_face_corners
 

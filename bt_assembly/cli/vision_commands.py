@@ -1,10 +1,10 @@
 """``bt-assembly vision generate|train|eval|draw``: the vision stage's command line.
 
-:func:`add_parser` adds the ``vision`` command to the main parser's subparsers; each action's
+:func:`add_parsers` adds the ``vision`` command to the main parser's subparsers; each action's
 handler returns the exit status, and errors caused by the user are raised as
 :class:`~bt_assembly.errors.UsageError` (printed as one line by the main command). The module
-also runs on its own (``python -m bt_assembly.vision.cli ...``), with the same arguments. The
-parser class and the argument types are the main command's (:mod:`bt_assembly.cli`), so the
+also runs on its own (``python -m bt_assembly.cli.vision_commands ...``), with the same
+arguments. The parser class and the argument types are the other groups' (:mod:`.args`), so the
 errors read the same.
 """
 
@@ -17,7 +17,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..cli import (
+from ..errors import BtAssemblyError, UsageError, one_line
+from .args import (
     ArgumentParser,
     fraction,
     non_negative_int,
@@ -26,7 +27,6 @@ from ..cli import (
     probability,
     write_text,
 )
-from ..errors import BtAssemblyError, UsageError, one_line
 
 
 def _words(args: argparse.Namespace) -> list[str]:
@@ -38,8 +38,8 @@ def _words(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_vision_generate(args: argparse.Namespace) -> int:
-    from ..slip.datasets import ProgressBar
-    from .dataset import draw_labels, generate
+    from ..slip_study.datasets import ProgressBar
+    from ..vision.dataset import draw_labels, generate
 
     progress = None if args.quiet else ProgressBar()
     manifest = generate(args.out, args.images, args.seed, val_fraction=args.val_fraction,
@@ -52,7 +52,7 @@ def cmd_vision_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_vision_train(args: argparse.Namespace) -> int:
-    from .training import print_progress, train
+    from ..vision.training import print_progress, train
 
     command = "bt-assembly vision " + " ".join(shlex.quote(a) for a in _words(args))
     metadata = train(args.data, args.out, hours=args.hours, seed=args.seed, imgsz=args.imgsz,
@@ -66,7 +66,7 @@ def cmd_vision_train(args: argparse.Namespace) -> int:
 
 
 def cmd_vision_eval(args: argparse.Namespace) -> int:
-    from .evaluate import evaluate, format_report
+    from ..vision.evaluate import evaluate, format_report
 
     if args.record and args.detector != "yolo_obb":
         raise UsageError("vision eval: --record stores yolo_obb results in its weights' metadata")
@@ -74,7 +74,7 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
                       confidence=args.confidence)
     print(format_report(report))
     if args.record:
-        from .weights_file import DEFAULT_WEIGHTS, metadata_path, read_metadata
+        from ..vision.weights_file import DEFAULT_WEIGHTS, metadata_path, read_metadata
 
         weights = args.weights or DEFAULT_WEIGHTS
         target = metadata_path(weights)
@@ -90,14 +90,14 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_vision_draw(args: argparse.Namespace) -> int:
-    from .dataset import draw_labels
+    from ..vision.dataset import draw_labels
 
     drawn = draw_labels(args.data, args.out, count=args.count)
     print(f"labels drawn on {len(drawn)} images in {args.out}")
     return 0
 
 
-def add_parser(subparsers) -> argparse.ArgumentParser:
+def add_parsers(subparsers) -> argparse.ArgumentParser:
     """Add ``vision`` and its actions to the main command's ``subparsers``."""
     p = subparsers.add_parser("vision", help="block-detection datasets, training, evaluation")
     vision = p.add_subparsers(dest="vision_command", required=True, metavar="ACTION")
@@ -151,11 +151,11 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point: ``python -m bt_assembly.vision.cli ACTION ...``."""
+    """Stand-alone entry point: ``python -m bt_assembly.cli.vision_commands ACTION ...``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = ArgumentParser(prog="bt-assembly")
     sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
+    add_parsers(sub)
     args = parser.parse_args(["vision", *argv])
     try:
         return run(args, argv)

@@ -1,0 +1,7 @@
+"""``python -m bt_assembly.cli`` runs the command line."""
+
+import sys
+
+from .main import main
+
+sys.exit(main())

@@ -1,0 +1,133 @@
+"""``bt-assembly slip generate|train|report``: slip datasets, detector training and the
+paper's Tables I-III. Every action imports its study module when it runs, so the other
+commands never load torch."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from .args import chosen_registry, non_negative_int, positive_int
+
+
+def cmd_slip_generate(args: argparse.Namespace) -> int:
+    from ..slip_study.datasets import ProgressBar, generate_rig_dataset
+    from ..slip_study.experimental import generate_experimental_dataset
+
+    progress = None if args.quiet else ProgressBar(
+        unit="episodes" if args.kind == "task" else "cases")
+    if args.kind == "task":
+        from ..slip_study.task_data import generate_task_dataset, load_task_dataset
+
+        seed = args.seed or 10000
+        generate_task_dataset(args.out, seed, args.episodes, workers=args.workers or
+                              (os.cpu_count() or 1), tugs=args.tugs, progress=progress)
+        kept = load_task_dataset(args.out).manifest["kept"]
+        total = (4 if args.tugs else 2) * args.episodes
+        variants = "gentle and firm, each also tugged" if args.tugs else "gentle and firm"
+        print(f"{args.out}: {len(kept)} of {total} episodes reached their push (seeds "
+              f"{seed}-{seed + total // 2 - 1}, {variants})")
+        return 0
+    if args.kind == "rig":
+        summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
+                                       forces=args.forces, frictions=args.frictions,
+                                       overwrite=args.overwrite, progress=progress)
+    else:
+        summary = generate_experimental_dataset(args.out, args.seed, instances=args.instances,
+                                                workers=args.workers or None,
+                                                overwrite=args.overwrite, progress=progress)
+    print(f"{args.out}: {summary.generated_cases} cases generated in {summary.wall_s:.1f} s "
+          f"({summary.cases_per_s:.1f} cases/s, {summary.workers} workers)")
+    return 0
+
+
+def cmd_slip_train(args: argparse.Namespace) -> int:
+    from ..slip_study.training import NO_AUGMENTATION, train_detector
+
+    registry = chosen_registry(args)
+    factory = registry.get("slip_detectors", args.detector).factory
+    meta = train_detector(factory, args.detector, data=args.data, out=args.out,
+                          feature=args.input, tagging=args.tagging, split=args.split,
+                          epochs=args.epochs, seed=args.seed, experimental=args.experimental,
+                          train_on=args.train_on,
+                          augmentation=NO_AUGMENTATION if args.no_augment else None)
+    for name, result in meta["metrics"].items():
+        print(f"{args.detector} ({args.input}, {args.tagging}, split by {meta['split']}) on "
+              f"{result['windows']} {name} windows: sensitivity "
+              f"{100 * result['sensitivity']:.1f} % (95 % CI "
+              f"{100 * result['sensitivity_ci95'][0]:.1f}-"
+              f"{100 * result['sensitivity_ci95'][1]:.1f}), specificity "
+              f"{100 * result['specificity']:.1f} % (95 % CI "
+              f"{100 * result['specificity_ci95'][0]:.1f}-"
+              f"{100 * result['specificity_ci95'][1]:.1f})")
+    print(f"trained on {meta['train_windows']} windows in {meta['train_wall_s']:.1f} s; wrote "
+          f"{args.out} and {meta['metadata_file']}")
+    return 0
+
+
+def cmd_slip_report(args: argparse.Namespace) -> int:
+    from ..slip_study.report import build_report
+
+    build_report(args.rig, args.experimental, args.out, seed=args.seed, epochs=args.epochs,
+                 quick=args.quick, progress=None if args.quiet else print)
+    print(f"wrote {args.out}/report.md, report.json and fig6_lstm.png")
+    return 0
+
+
+def add_parsers(sub) -> None:
+    """Add ``slip`` and its actions to ``sub``, the main command's subparsers."""
+    p = sub.add_parser("slip", help="slip datasets and detector training")
+    slip = p.add_subparsers(dest="slip_command", required=True, metavar="ACTION")
+    q = slip.add_parser("generate", help="generate a slip dataset")
+    q.add_argument("kind", choices=["rig", "xarm", "task"],
+                   help="rig: the paper's 3000-case simulated grid; xarm: the 'experimental' "
+                   "set (100 slip instances on the xArm scene); task: the push phase of "
+                   "recorded gentle- and firm-grip task episodes, with the 2 s before it")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
+    q.add_argument("--workers", type=non_negative_int, default=0, metavar="K",
+                   help="processes (default: every core)")
+    q.add_argument("--forces", type=non_negative_int, default=150, help="force steps (150)")
+    q.add_argument("--frictions", type=non_negative_int, default=20, help="friction steps (20)")
+    q.add_argument("--episodes", type=positive_int, default=40,
+                   help="task: episodes per grip (40)")
+    q.add_argument("--tugs", action="store_true",
+                   help="task: also record each grip with a random tug during the push")
+    q.add_argument("--instances", type=positive_int, default=100,
+                   help="xarm: slip instances, a multiple of the 4 grip levels (100)")
+    q.add_argument("--overwrite", action="store_true",
+                   help="rig, xarm: replace a dataset of other parameters found in --out")
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_slip_generate)
+    q = slip.add_parser("train", help="train a slip detector on a dataset and evaluate it")
+    q.add_argument("--detector", required=True, metavar="NAME", help="a slip-detector plugin")
+    q.add_argument("--input", default="force",
+                   choices=["force", "normalized_force", "gradient", "normalized_gradient"])
+    q.add_argument("--tagging", default="rel_motion_10",
+                   choices=["rel_motion_10", "rel_motion_5", "incipient_2"])
+    q.add_argument("--split", default="condition", choices=["case", "condition"],
+                   help="70/30 by case, or held-out friction and force bands (default)")
+    q.add_argument("--data", required=True, metavar="DIR")
+    q.add_argument("--epochs", type=non_negative_int, default=20)
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
+    q.add_argument("--train-on", choices=["rig", "task"], default="rig",
+                   help="what --data holds: a rig set (default) or a task set")
+    q.add_argument("--experimental", metavar="DIR",
+                   help="also evaluate on an xarm dataset (never trained on)")
+    q.add_argument("--no-augment", action="store_true",
+                   help="rig data: train on the windows as they are, without the sensor "
+                        "augmentation (random gain up to x4, noise up to 0.05 N)")
+    q.add_argument("--out", required=True, metavar="FILE",
+                   help="the weights file; its metadata goes to FILE's stem + .meta.json")
+    q.set_defaults(func=cmd_slip_train)
+    q = slip.add_parser("report", help="regenerate the paper's Tables I-III from the datasets")
+    q.add_argument("--rig", required=True, metavar="DIR", help="a rig dataset")
+    q.add_argument("--experimental", required=True, metavar="DIR", help="an xarm dataset")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--epochs", type=positive_int, default=10)
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
+    q.add_argument("--quick", action="store_true",
+                   help="1 epoch on subsampled windows: a smoke run in about 10 s")
+    q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
+    q.set_defaults(func=cmd_slip_report)
+

@@ -1,0 +1,229 @@
+"""``bt-assembly validate|nodes|schema|plugins|run``: the commands on trees and the plugins
+that declare their vocabulary.
+
+``validate`` also runs each chosen plugin's own ``check(params)`` (:func:`plugin_problems`);
+``run`` ticks a tree with the console printer, an optional run log, video and plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from ..console import ConsolePrinter
+from ..errors import BtAssemblyError, Diagnostic, TreeError, UsageError
+from ..plugins import KINDS, Registry
+from ..resources import resolve_tree
+from ..runlog import JsonlLog
+from ..runner import Runner
+from ..tree.builder import Substitution
+from ..tree.loader import load_tree
+from ..tree.reference import markdown
+from ..tree.schema import tree_schema
+from .args import (
+    chosen_registry,
+    display_options,
+    non_negative_int,
+    print_error,
+    write_text,
+    writing,
+)
+
+
+def plugin_problems(spec: Any, registry: Registry) -> list[Diagnostic]:
+    """What the chosen plugins' own ``check(params)`` finds in a validated tree (a slip
+    detector's weights file: missing, not a regular file, too large, of another detector, a
+    value out of range), located at each choice in the tree file. A plugin factory opts in
+    with a ``check(params) -> list[str]`` attribute, as fault types do (the loader calls
+    theirs); the members of a composite (an ensemble's) are checked with their own factory's.
+    """
+    problems = []
+    choices = [c for cs in spec.plugins.values() for c in cs]
+    for choice in [*choices, *([spec.scene] if spec.scene is not None else [])]:
+        factory = registry.get(choice.kind, choice.name).factory
+        nested = getattr(factory, "MEMBERS", None)
+        checks = [(f"{choice.role} member {i} '{m['name']}'",
+                   registry.get(choice.kind, m["name"]).factory, m["params"])
+                  for i, m in enumerate(choice.params.get(nested) or [] if nested else [])]
+        checks.append((f"{choice.role} '{choice.name}'", factory, choice.params))
+        for label, member_factory, params in checks:
+            check = getattr(member_factory, "check", None)
+            if not callable(check):
+                continue
+            try:
+                found = list(check(params))
+            except Exception as error:  # a plugin's check must not crash validate
+                found = [f"its check failed: {type(error).__name__}: {error}"]
+            location = choice.location
+            problems += [Diagnostic(location.file, location.line, location.column,
+                                    f"{label}: {problem}") for problem in found]
+    return problems
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    registry = chosen_registry(args)
+    failed = 0
+    for argument in args.files:
+        try:
+            spec = load_tree(resolve_tree(argument), registry)
+            problems = plugin_problems(spec, registry)
+            if problems:
+                raise TreeError(problems)
+        except BtAssemblyError as error:
+            failed += 1
+            print_error(error, argument)
+            continue
+        if not args.quiet:
+            count = sum(1 for _ in spec.nodes())
+            print(f"{argument}: ok ({count} nodes)")
+    return 2 if failed else 0
+
+
+def cmd_nodes(args: argparse.Namespace) -> int:
+    catalogue = chosen_registry(args).catalogue
+    if args.json:
+        print(json.dumps([t.to_dict() for t in catalogue], indent=2))
+    elif args.markdown:
+        print(markdown(catalogue), end="")
+    else:
+        for node_type in catalogue:
+            print(f"{node_type.name}  [{node_type.kind.value}, {node_type.plugin}]  "
+                  f"{node_type.summary}")
+            for p in node_type.params:
+                default = "required" if p.required else f"default {json.dumps(p.default)}"
+                print(f"    {p.name}: {p.describe_type()}, {default} -- {p.description}")
+            for label, keys in (("reads", node_type.reads), ("writes", node_type.writes)):
+                for key in keys:
+                    print(f"    {label} {key.describe()} -- {key.description}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    text = json.dumps(tree_schema(chosen_registry(args)), indent=2) + "\n"
+    if args.out:
+        write_text(args.out, text)
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    registry = chosen_registry(args)
+    infos = sorted(registry.plugins.values(), key=lambda i: i.name)
+    if args.json:
+        print(json.dumps([i.to_dict() for i in infos], indent=2))
+        return 0
+    for info in infos:
+        origin = f"{info.distribution} {info.version}".strip() or "in-process"
+        print(f"{info.name}  ({origin})  {info.status}")
+        if info.error:
+            print(f"    error: {info.error}")
+        for kind in KINDS:
+            if info.provides.get(kind):
+                print(f"    {kind}: {', '.join(sorted(info.provides[kind]))}")
+    return 0
+
+
+def _stepper(printer: ConsolePrinter):
+    state = {"on": True}
+
+    def step(record: dict[str, Any]) -> None:
+        if not state["on"]:
+            return
+        try:
+            input("[Enter] next tick, Ctrl-D to run to the end ")
+        except EOFError:
+            state["on"] = False
+            printer.print()
+
+    return step
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    if args.plot and not args.log:
+        raise UsageError("--plot needs --log (the plot is drawn from the run log)")
+    registry = chosen_registry(args)
+    spec = load_tree(resolve_tree(args.tree), registry)
+    substitutions = [Substitution.parse(s) for s in args.substitute]
+    printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
+                             color=sys.stdout.isatty())
+    log = JsonlLog(args.log) if args.log else None
+    observers: list[Any] = [printer, *([log] if log else [])]
+    runner = Runner(spec, registry, seed=args.seed, substitutions=substitutions,
+                    observers=observers)
+    step = _stepper(printer) if args.step else None
+    recorder = None
+    if args.video:
+        from ..video import GifRecorder
+
+        if spec.scene is None:
+            raise UsageError("--video needs a tree with a scene")
+        recorder = GifRecorder(every=10)
+        pause = step
+
+        def step(record: dict[str, Any]) -> None:
+            recorder.capture(runner.context.world)
+            if pause is not None:
+                pause(record)
+
+    if log is not None:
+        log.open()  # an unwritable --log fails now, not after the run
+    result = runner.run(args.max_ticks, step=step)
+    if recorder is not None and recorder.frames:
+        with writing(args.video):
+            video = recorder.save(args.video, speed=8.0)
+        print(f"video: {video} ({len(recorder.frames)} frames, 8x real time)")
+    if args.log:
+        print(f"run log: {args.log}")
+        if args.plot:
+            from ..runplot import plot_run
+
+            try:
+                print(f"plot: {plot_run(args.log, args.plot)}")
+            except ValueError as error:
+                raise UsageError(str(error)) from None
+    return result.exit_code
+
+
+def add_parsers(sub) -> None:
+    """Add ``validate``, ``nodes``, ``schema``, ``plugins`` and ``run`` to ``sub``, the main
+    command's subparsers."""
+    p = sub.add_parser("validate", help="check tree files; exit 2 if any is invalid")
+    p.add_argument("files", nargs="+", metavar="FILE", help="tree files or built-in tree names")
+    p.add_argument("--quiet", action="store_true", help="print problems only")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("nodes", help="list the node types with their parameters")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--json", action="store_true", help="machine-readable")
+    group.add_argument("--markdown", action="store_true", help="the README's reference section")
+    p.set_defaults(func=cmd_nodes)
+
+    p = sub.add_parser("schema", help="write the JSON Schema of tree files")
+    p.add_argument("--out", metavar="FILE", help="write here instead of stdout")
+    p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("plugins", help="list plugins, what they provide, and broken ones")
+    p.add_argument("--json", action="store_true", help="machine-readable")
+    p.set_defaults(func=cmd_plugins)
+
+    p = sub.add_parser("run", help="run a tree tick by tick")
+    p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
+    p.add_argument("--max-ticks", type=non_negative_int, default=10_000, metavar="N",
+                   help="stop with exit code 3 after N ticks (default 10000)")
+    p.add_argument("--seed", type=non_negative_int, default=0, metavar="N", help="episode seed")
+    p.add_argument("--step", action="store_true", help="wait for Enter between ticks")
+    p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
+    p.add_argument("--video", metavar="FILE.gif",
+                   help="film the run from the overview camera (a frame every 0.5 s)")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="with --log: draw the paper's Fig. 9 (force, TCP y, slip flag, phases)")
+    p.add_argument("--substitute", action="append", default=[], metavar="PATTERN=STATUS",
+                   help="replace nodes whose path matches the glob by scripted statuses, "
+                   "e.g. '*/push=failure,success' (repeatable)")
+    display_options(p)
+    p.set_defaults(func=cmd_run)
+
