@@ -1,6 +1,6 @@
 """Benchmark: generating the paper's full rig dataset (3000 cases) on a few cores.
 
-Times :func:`bt_assembly.slip.datasets.generate_rig_dataset` from an empty folder (a temporary
+Times :func:`bt_assembly.slip_study.datasets.generate_rig_dataset` from an empty folder (a temporary
 one unless ``--out DIR``), then loading it back, and reports the wall-clock time, cases per
 second, the summed per-case simulation time (all workers) and the size on disk. Prints a table
 and writes ``bench/results/rig_dataset.json``. The aim (issue): under 2 minutes on 2 cores.
@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bt_assembly.slip.datasets import (
+from bt_assembly.slip_study.datasets import (
     MANIFEST_NAME,
     MP_START_METHOD,
     ProgressBar,

@@ -3,7 +3,7 @@ would catch, miss or pre-empt, for a choice of detector weights and aggregator.
 
 The guard runs beside the gentle push until its first declaration; after that the recovery
 takes over. So its worth on a push is decided by that first declaration alone, and a task set
-(:mod:`bt_assembly.slip.task_data`: the push's 20 Hz load-cell stream with the block's true
+(:mod:`bt_assembly.slip_study.task_data`: the push's 20 Hz load-cell stream with the block's true
 speed in the fingers) can be replayed through it without the simulator: the detector streams
 the samples, the aggregator decides, and the guard's lost-grasp and force-step checks (a
 reading under ``lost_fraction`` of the first one; a change between two readings beyond
@@ -42,7 +42,7 @@ from bt_assembly.campaign import CATCH_WINDOW_S, MERGE_GAP_S, MIN_SLIP_MM, SLIP_
 from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
 from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.neural import LstmDetector
-from bt_assembly.slip.task_data import load_task_dataset
+from bt_assembly.slip_study.task_data import load_task_dataset
 
 PERIOD_S = 0.05
 DEFAULTS = {p.name: p.default for p in SlipGuard.PARAMS}

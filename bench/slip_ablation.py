@@ -1,6 +1,6 @@
 """Is the slip signature physical? The shipped rig LSTM with the rig's slip mechanisms off.
 
-Runs :func:`bt_assembly.slip.ablation.run_ablation` (the same ablation as the slip report's,
+Runs :func:`bt_assembly.slip_study.ablation.run_ablation` (the same ablation as the slip report's,
 which runs it on the Model 1 it trains) on the shipped rig-trained LSTM (Model 1,
 ``weights: shipped``): 48 cases (forces 0.1-5 N x friction 0.2-0.8, two noise seeds) with
 every mechanism on, with the static/kinetic drop and the pad's compliance off, and with all
@@ -16,8 +16,8 @@ import sys
 import time
 from pathlib import Path
 
-from bt_assembly.slip.ablation import run_ablation
 from bt_assembly.slip.neural import LstmDetector
+from bt_assembly.slip_study.ablation import run_ablation
 
 RESULTS = Path(__file__).resolve().parent / "results" / "slip_ablation.json"
 

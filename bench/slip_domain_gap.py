@@ -7,7 +7,7 @@ the windows the detectors see: the mean force level, the standard deviation of a
 centred on its own mean (what the neural detectors' ``window`` scaling keeps), its ratio to
 the mean level, and the std of the window's sample-to-sample gradient.
 
-It then measures what training-time augmentation (:class:`~bt_assembly.slip.training.
+It then measures what training-time augmentation (:class:`~bt_assembly.slip_study.training.
 Augmentation`) does: a detector (``--detector``, the LSTM by default) trained on the rig's
 training split (split by condition) as is, with extra white noise (each window's std drawn
 from U(0, ``noise``) N), with a random gain on the centred window (log-uniform in
@@ -30,13 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from bt_assembly.slip.datasets import load_rig_dataset
-from bt_assembly.slip.experimental import load_experimental_dataset
-from bt_assembly.slip.labels import relative_motion_labels
 from bt_assembly.slip.neural import NeuralDetector
-from bt_assembly.slip.task_data import load_task_dataset
-from bt_assembly.slip.training import Augmentation, evaluate, split_by_condition, windowed
 from bt_assembly.slip.windows import window_counts
+from bt_assembly.slip_study.datasets import load_rig_dataset
+from bt_assembly.slip_study.experimental import load_experimental_dataset
+from bt_assembly.slip_study.labels import relative_motion_labels
+from bt_assembly.slip_study.task_data import load_task_dataset
+from bt_assembly.slip_study.training import Augmentation, evaluate, split_by_condition, windowed
 
 #: (name, extra noise std bound in N, gain bound) of each augmentation run.
 AUGMENTATIONS = (("none", 0.0, 1.0), ("noise 0.05 N", 0.05, 1.0), ("gain x4", 0.0, 4.0),

@@ -4,11 +4,11 @@ The experimental set (seed 0) holds 5.8 minutes of stable grasp: one false alarm
 0.17 per minute, and none would only bound the rate below 0.5 per minute (95 %), too short to
 test the issue's target of under 0.1. This generates (once, then reuses) a second
 experimental set of the same kind, another seed (1) and 20 s holds instead of 3 s
-(:func:`bt_assembly.slip.experimental.generate_experimental_dataset`: same disjoint contact
+(:func:`bt_assembly.slip_study.experimental.generate_experimental_dataset`: same disjoint contact
 and sensor ranges, 100 instances at the 4 grip levels, each ending in the usual slide), and
 runs each shipped rig-trained neural detector (``weights: shipped``) through the vote (7 of
 10) and the CUSUM (drift 0.5, threshold 2), with the report's counting
-(:func:`bt_assembly.slip.report.after_aggregator`: an alarm raised while no slip is in the
+(:func:`bt_assembly.slip_study.report.after_aggregator`: an alarm raised while no slip is in the
 detector's window). The 95 % upper bound of the rate is the exact Poisson one.
 
 Run ``python bench/slip_false_alarms.py`` (about 5 minutes the first time on 2 cores);
@@ -25,13 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from bt_assembly.slip.experimental import (
+from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
+from bt_assembly.slip_study.experimental import (
     generate_experimental_dataset,
     load_experimental_dataset,
 )
-from bt_assembly.slip.neural import CnnDetector, LstmDetector, RnnDetector
-from bt_assembly.slip.report import CUSUM, VOTE, after_aggregator
-from bt_assembly.slip.training import windowed
+from bt_assembly.slip_study.report import CUSUM, VOTE, after_aggregator
+from bt_assembly.slip_study.training import windowed
 
 RESULTS = Path(__file__).resolve().parent / "results" / "slip_false_alarms.json"
 DETECTORS = {"lstm": LstmDetector, "rnn": RnnDetector, "cnn": CnnDetector}

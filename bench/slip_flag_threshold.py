@@ -6,12 +6,12 @@ false alarms. This measures the trade for the shipped Model 1 LSTM (``weights: s
 trained on rig data) at thresholds 0.5-0.9, without retraining:
 
 - window sensitivity / specificity on the rig's held-out conditions
-  (:func:`~bt_assembly.slip.training.split_by_condition`) and on the experimental set
+  (:func:`~bt_assembly.slip_study.training.split_by_condition`) and on the experimental set
   (``data/xarm``, seed 0);
 - false alarms per minute of stable grasp after the vote (7 of 10) and its median latency,
   on the long-hold experimental set of ``bench/slip_false_alarms.py`` (seed 1, 20 s holds,
   34 minutes of stable grasp; generated once, then reused), counted as the report counts
-  (:func:`bt_assembly.slip.report.after_aggregator`).
+  (:func:`bt_assembly.slip_study.report.after_aggregator`).
 
 The CUSUM accumulates the probabilities themselves, not the flags, so the threshold does not
 move it; it is measured once, for reference. This is a measurement, not a choice: a
@@ -32,15 +32,15 @@ from pathlib import Path
 import numpy as np
 from slip_false_alarms import upper_rate  # bench/ is on the path when run as a script
 
-from bt_assembly.slip.datasets import load_rig_dataset
-from bt_assembly.slip.experimental import (
+from bt_assembly.slip.neural import LstmDetector
+from bt_assembly.slip_study.datasets import load_rig_dataset
+from bt_assembly.slip_study.experimental import (
     generate_experimental_dataset,
     load_experimental_dataset,
 )
-from bt_assembly.slip.metrics import ConfusionMatrix
-from bt_assembly.slip.neural import LstmDetector
-from bt_assembly.slip.report import CUSUM, VOTE, after_aggregator
-from bt_assembly.slip.training import split_by_condition, windowed
+from bt_assembly.slip_study.metrics import ConfusionMatrix
+from bt_assembly.slip_study.report import CUSUM, VOTE, after_aggregator
+from bt_assembly.slip_study.training import split_by_condition, windowed
 
 RESULTS = Path(__file__).resolve().parent / "results" / "slip_flag_threshold.json"
 THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)

@@ -964,7 +964,7 @@ def _run_local(tree: str, seeds: list[int], options: dict[str, Any], workers: in
         return
     import multiprocessing
 
-    from .slip.datasets import MP_START_METHOD
+    from .slip_study.datasets import MP_START_METHOD
 
     context = multiprocessing.get_context(MP_START_METHOD)
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:

@@ -705,11 +705,11 @@ WORKERS: dict[tuple[str, ...], list[str]] = {
     ("scene", "record"): ["bt_assembly.sim.world.AssemblyWorld",
                           "bt_assembly.sim.scripted.run_scripted_assembly"],
     ("scene", "calibrate-grip"): ["bt_assembly.sim.calibration.calibrate_grip"],
-    ("slip", "generate"): ["bt_assembly.slip.datasets.generate_rig_dataset",
-                           "bt_assembly.slip.experimental.generate_experimental_dataset",
-                           "bt_assembly.slip.task_data.generate_task_dataset"],
-    ("slip", "train"): ["bt_assembly.slip.training.train_detector"],
-    ("slip", "report"): ["bt_assembly.slip.report.build_report"],
+    ("slip", "generate"): ["bt_assembly.slip_study.datasets.generate_rig_dataset",
+                           "bt_assembly.slip_study.experimental.generate_experimental_dataset",
+                           "bt_assembly.slip_study.task_data.generate_task_dataset"],
+    ("slip", "train"): ["bt_assembly.slip_study.training.train_detector"],
+    ("slip", "report"): ["bt_assembly.slip_study.report.build_report"],
     ("vision", "generate"): ["bt_assembly.vision.dataset.generate"],
     ("vision", "train"): ["bt_assembly.vision.training.train"],
     ("vision", "eval"): ["bt_assembly.vision.evaluate.evaluate"],
@@ -722,7 +722,7 @@ WORK_CALLS: Counter[str] = Counter()
 PROCESS_GUARDS = ["subprocess.Popen.__init__", "multiprocessing.process.BaseProcess.start",
                   "concurrent.futures.ProcessPoolExecutor.__init__"]
 #: Modules too heavy to import for a recorder (torch): stubbed when not imported yet.
-STUB_IF_ABSENT = {"bt_assembly.slip.report"}
+STUB_IF_ABSENT = {"bt_assembly.slip_study.report"}
 
 
 def recorder(target: str) -> Callable[..., Any]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bt_assembly.slip.ablation import VARIANTS, ablation_case, run_ablation
+from bt_assembly.slip_study.ablation import VARIANTS, ablation_case, run_ablation
 
 
 class _Oracle:

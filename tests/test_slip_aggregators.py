@@ -15,7 +15,7 @@ from bt_assembly.slip.aggregators import (
     calibrate_cusum_threshold,
     make_aggregator,
 )
-from bt_assembly.slip.metrics import false_alarms_per_minute
+from bt_assembly.slip_study.metrics import false_alarms_per_minute
 from bt_assembly.tree.params import Param
 
 

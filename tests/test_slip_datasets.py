@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from bt_assembly.sim.rig import RigCase, simulate_rig_case
-from bt_assembly.slip.datasets import (
+from bt_assembly.slip_study.datasets import (
     ARRAYS,
     FORMAT,
     MANIFEST_NAME,

@@ -17,8 +17,8 @@ from bt_assembly.errors import UsageError
 from bt_assembly.sim.friction import pair_index
 from bt_assembly.sim.rig import RigCase
 from bt_assembly.sim.world import AssemblyWorld
-from bt_assembly.slip.datasets import MANIFEST_NAME, RigDatasetError
-from bt_assembly.slip.experimental import (
+from bt_assembly.slip_study.datasets import MANIFEST_NAME, RigDatasetError
+from bt_assembly.slip_study.experimental import (
     ARRAYS,
     EXPERIMENTAL_RANGES,
     FORMAT,

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from bt_assembly.slip.aggregators import aggregate
-from bt_assembly.slip.feasibility import (
+from bt_assembly.slip.windows import tag_windows
+from bt_assembly.slip_study.feasibility import (
     AlarmRequirement,
     alarm_cost,
     alarm_requirement,
     dataset_latency_bound,
     latency_bound,
 )
-from bt_assembly.slip.metrics import detection_latency_s
-from bt_assembly.slip.windows import tag_windows
+from bt_assembly.slip_study.metrics import detection_latency_s
 
 VOTE = AlarmRequirement(7, 10)
 N, ONSET = 60, 30  # samples; the slip starts at sample 30 (1.5 s) and lasts to the end

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bt_assembly.slip.labels import (
+from bt_assembly.slip_study.labels import (
     INCIPIENT_WINDOW_S,
     REL_SPEED_THRESHOLD_M_S,
     incipient_labels,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bt_assembly.slip.metrics import (
+from bt_assembly.slip_study.metrics import (
     ConfusionMatrix,
     detection_latency_s,
     false_alarm_count,

@@ -7,13 +7,13 @@ import json
 
 import pytest
 
-from bt_assembly.slip.datasets import generate_rig_dataset
-from bt_assembly.slip.experimental import (
+from bt_assembly.slip_study.datasets import generate_rig_dataset
+from bt_assembly.slip_study.experimental import (
     generate_experimental_dataset,
     load_experimental_dataset,
 )
-from bt_assembly.slip.feasibility import dataset_latency_bound
-from bt_assembly.slip.report import (
+from bt_assembly.slip_study.feasibility import dataset_latency_bound
+from bt_assembly.slip_study.report import (
     CELLS,
     PAPER,
     TABLE2_MODELS,

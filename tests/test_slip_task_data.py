@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from bt_assembly.errors import UsageError
-from bt_assembly.slip.task_data import (
+from bt_assembly.slip_study.task_data import (
     PRE_PUSH_S,
     TASK_SLIP_SPEED_M_S,
     generate_task_dataset,
     load_task_dataset,
 )
-from bt_assembly.slip.training import windowed
+from bt_assembly.slip_study.training import windowed
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_a_folder_of_another_format_is_refused(tmp_path):
 
 def test_random_tugs_are_reproducible_valid_faults_within_their_ranges(registry):
     from bt_assembly.faults.matrix import faults_from_entries
-    from bt_assembly.slip.task_data import TUG_RANGES, random_tug
+    from bt_assembly.slip_study.task_data import TUG_RANGES, random_tug
 
     tugs = [random_tug(seed) for seed in range(50)]
     assert tugs[7] == random_tug(7) and tugs[7] != tugs[8]

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from bt_assembly.slip.datasets import generate_rig_dataset, load_rig_dataset
 from bt_assembly.slip.heuristic import GradientHeuristic
-from bt_assembly.slip.training import (
+from bt_assembly.slip_study.datasets import generate_rig_dataset, load_rig_dataset
+from bt_assembly.slip_study.training import (
     NO_AUGMENTATION,
     RIG_AUGMENTATION,
     Augmentation,
@@ -112,7 +112,7 @@ def test_augmentation_keeps_the_level_and_is_seeded():
 
 def test_rig_training_augments_learned_detectors_only(tiny, tmp_path):
     from bt_assembly.slip.classical import SvmDetector
-    from bt_assembly.slip.training import train_detector
+    from bt_assembly.slip_study.training import train_detector
 
     svm = train_detector(SvmDetector, "svm", data=tiny, out=tmp_path / "svm.json")
     assert svm["augmentation"] == RIG_AUGMENTATION.as_dict()

@@ -284,7 +284,7 @@ class AssemblyWorld:
         Every pad pair's static/kinetic switch takes the two coefficients (and returns to
         stuck), and :attr:`episode` records them; the next :meth:`reset` draws them again. For
         data whose contact parameters must lie outside :data:`RANGES` (the "experimental" slip
-        set, :mod:`bt_assembly.slip.experimental`).
+        set, :mod:`bt_assembly.slip_study.experimental`).
 
         Raises:
             UsageError: before the first reset, or unless ``0 < mu_kinetic <= mu_static``.

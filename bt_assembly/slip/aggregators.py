@@ -12,7 +12,7 @@ CUSUM): confident slip windows count more than marginal ones, so it can declare 
 same false-alarm rate. Equal false-alarm rate is a property of the detector's probabilities on
 stable grasps, not of the aggregator alone: :func:`calibrate_cusum_threshold` picks the
 threshold that meets a target rate (for example the vote's, measured with
-:func:`bt_assembly.slip.metrics.false_alarms_per_minute`) on stable-grasp probability traces.
+:func:`bt_assembly.slip_study.metrics.false_alarms_per_minute`) on stable-grasp probability traces.
 
 Both are streaming (``update`` once per tick, ``reset`` when a new grasp is settled), declare
 their parameters as ``PARAMS`` (:class:`bt_assembly.tree.params.Param`) so a tree file can
@@ -237,7 +237,7 @@ def calibrate_cusum_threshold(stable_probabilities: Sequence[np.ndarray | Sequen
     """The smallest CUSUM threshold whose false-alarm rate on stable grasps meets a target.
 
     Each trace is run from a reset (as the guard does per grasp); an alarm is a run of
-    consecutive declared ticks (as in :func:`bt_assembly.slip.metrics.false_alarm_count`). The
+    consecutive declared ticks (as in :func:`bt_assembly.slip_study.metrics.false_alarm_count`). The
     rate is found by bisection on the threshold; the returned value meets the target on the
     data given (it is the upper end of the final bracket).
 

@@ -287,7 +287,7 @@ class WindowDetector:
 
     FORMAT = ""
     #: Whether training on rig data augments the windows
-    #: (:data:`bt_assembly.slip.training.RIG_AUGMENTATION`): true for learned detectors.
+    #: (:data:`bt_assembly.slip_study.training.RIG_AUGMENTATION`): true for learned detectors.
     AUGMENTED_TRAINING = True
 
     def __init__(self, window_size: int = 20, threshold: float = 0.5):

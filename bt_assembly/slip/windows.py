@@ -1,7 +1,7 @@
 """Sliding windows over a 20 Hz force trace, the paper's batch tags and its four input features.
 
 The paper (section III-E a) classifies a sliding "batch" of 20 normal-force samples (1 s at
-20 Hz) and tags it from the per-sample labels of :mod:`bt_assembly.slip.labels`:
+20 Hz) and tags it from the per-sample labels of :mod:`bt_assembly.slip_study.labels`:
 
 ========================  ==========================================================
 ``kind``                  the window is tagged slip when ...

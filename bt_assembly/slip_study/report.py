@@ -1,8 +1,8 @@
 """Regenerate the paper's slip-detection Tables I, II and III, and what a grasp guard needs.
 
 :func:`build_report` trains every detector of the paper's section III-E on the rig dataset
-(:func:`~bt_assembly.slip.datasets.load_rig_dataset`, "simulation data") and, for Table II, on
-the experimental dataset (:func:`~bt_assembly.slip.experimental.load_experimental_dataset`,
+(:func:`~bt_assembly.slip_study.datasets.load_rig_dataset`, "simulation data") and, for Table II, on
+the experimental dataset (:func:`~bt_assembly.slip_study.experimental.load_experimental_dataset`,
 the stand-in for the paper's real recordings), evaluates them, and writes into ``out_dir``:
 
 - ``report.md``: the three tables with each cell as "ours (paper)", a table of guard metrics
@@ -13,13 +13,13 @@ the stand-in for the paper's real recordings), evaluates them, and writes into `
 
 Method
     - Windows: 20 samples of the 20 Hz load-cell force, stride 1
-      (:func:`~bt_assembly.slip.training.windowed`); tags rel-motion(10), rel-motion(5) or
-      incipient(2) (:data:`~bt_assembly.slip.training.TAGGINGS`).
-    - Rig split: :func:`~bt_assembly.slip.training.split_by_condition` (every case whose
+      (:func:`~bt_assembly.slip_study.training.windowed`); tags rel-motion(10), rel-motion(5) or
+      incipient(2) (:data:`~bt_assembly.slip_study.training.TAGGINGS`).
+    - Rig split: :func:`~bt_assembly.slip_study.training.split_by_condition` (every case whose
       friction is in [0.45, 0.6] or whose force is in [1.5, 2.5] N is held out). The paper used
       a random 70/30 split by case; overlapping windows of neighbouring grid cases make that
       optimistic, so it is reported only for Table III's Model 1 (``table3_model1_by_case``,
-      :func:`~bt_assembly.slip.training.split_by_case`).
+      :func:`~bt_assembly.slip_study.training.split_by_case`).
     - Models trained on rig data are tested on the held-out rig cases and on *all* experimental
       instances (never seen). Models trained on experimental data (Table II) use a seeded
       70/30 split by instance and are tested on the held-out rig cases and the 30 % held-out
@@ -33,32 +33,32 @@ Method
       already being "Force Gradient") they are "Normalized Force Gradient", and are trained
       as such (``normalized_gradient``); :data:`PAPER` keeps the printed label.
     - Rig-trained learned detectors (Tables II and III) train on windows augmented with
-      :data:`~bt_assembly.slip.training.RIG_AUGMENTATION` (random gain and extra sensor
-      noise, :class:`~bt_assembly.slip.training.Augmentation`), as ``slip train`` does; the
+      :data:`~bt_assembly.slip_study.training.RIG_AUGMENTATION` (random gain and extra sensor
+      noise, :class:`~bt_assembly.slip_study.training.Augmentation`), as ``slip train`` does; the
       heuristic and the experimental-trained rows train on their windows as they are.
     - Beyond the paper, per Table II detector trained on rig data, on each experimental
       instance: the detector's per-tick probabilities (NaN for the first 19 ticks) through the
       paper's vote aggregator (7 of the last 10 flags) and through the CUSUM (:data:`CUSUM`,
       :func:`~bt_assembly.slip.aggregators.aggregate`), then
-      :func:`~bt_assembly.slip.metrics.false_alarm_count` /
-      :func:`~bt_assembly.slip.metrics.false_alarms_per_minute` against the relative-motion
-      labels, and :func:`~bt_assembly.slip.metrics.detection_latency_s` from the instance's
+      :func:`~bt_assembly.slip_study.metrics.false_alarm_count` /
+      :func:`~bt_assembly.slip_study.metrics.false_alarms_per_minute` against the relative-motion
+      labels, and :func:`~bt_assembly.slip_study.metrics.detection_latency_s` from the instance's
       slip onset; the pooled rate is all false alarms over all stable-grasp minutes. A false
       alarm is an alarm *raised* on a stable grasp, and the grasp is stable once the slip has
       left the detector's 20-sample window (``settle_samples = 19``,
-      :func:`~bt_assembly.slip.metrics.stable_mask`): an alarm raised during a slip that
+      :func:`~bt_assembly.slip_study.metrics.stable_mask`): an alarm raised during a slip that
       stays up after it ends is the detection, not a false alarm.
-    - What the tags allow (:mod:`~bt_assembly.slip.feasibility`): for the issue's latency
+    - What the tags allow (:mod:`~bt_assembly.slip_study.feasibility`): for the issue's latency
       targets (:data:`LATENCY_TARGETS`: under 0.4 s after the vote, 0.2 s after the CUSUM)
       and the taggings rel-motion(10) and (5), the fewest no-slip windows any detector that
       detects every experimental slip must flag for a median latency under the target, and
       the highest experimental window specificity it can then have. Computed from the tags
       alone, before any training.
-    - The ablation (:mod:`~bt_assembly.slip.ablation`): Model 1 on 48 rig cases with the
+    - The ablation (:mod:`~bt_assembly.slip_study.ablation`): Model 1 on 48 rig cases with the
       finger's slip mechanisms switched off, so no one need suspect the labels of leaking
       into the signal (4 cases in quick mode).
     - Intervals: 95 % Wilson score intervals of window-level counts
-      (:func:`~bt_assembly.slip.training.evaluate`); overlapping windows are not independent,
+      (:func:`~bt_assembly.slip_study.training.evaluate`); overlapping windows are not independent,
       so they are optimistic.
     - ``quick=True``: 1 epoch, at most :data:`QUICK_TRAIN_WINDOWS` training and
       :data:`QUICK_EVAL_WINDOWS` test windows per model (seeded subsamples), for smoke tests.
@@ -104,7 +104,7 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         before the aggregator).
     ``feasibility``
         One entry per latency target and tagging:
-        :func:`~bt_assembly.slip.feasibility.dataset_latency_bound`'s result on the
+        :func:`~bt_assembly.slip_study.feasibility.dataset_latency_bound`'s result on the
         experimental set (``aggregator``, ``tagging``, ``latency_s``, ``slipping_records``,
         ``needed_in_time``, ``no_slip_windows``, ``min_false_positives``,
         ``max_specificity`` (a fraction, not %) and ``cost_counts``).
@@ -112,7 +112,7 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         ``file`` and the rig case / experimental instance plotted.
     ``ablation``
         Model 1 with the rig's slip mechanisms switched off
-        (:func:`~bt_assembly.slip.ablation.run_ablation`'s result; fractions, not %), or
+        (:func:`~bt_assembly.slip_study.ablation.run_ablation`'s result; fractions, not %), or
         null when Model 1 could not be trained.
     ``runtime_s``
         Wall time of :func:`build_report` so far.
@@ -131,20 +131,20 @@ from typing import Any
 
 import numpy as np
 
+from ..slip.aggregators import aggregate
+from ..slip.classical import RandomForestDetector, SvmDetector
+from ..slip.heuristic import GradientHeuristic
+from ..slip.neural import NeuralDetector
 from .ablation import run_ablation
-from .aggregators import aggregate
-from .classical import RandomForestDetector, SvmDetector
 from .datasets import load_rig_dataset
 from .experimental import load_experimental_dataset
 from .feasibility import dataset_latency_bound
-from .heuristic import GradientHeuristic
 from .metrics import (
     detection_latency_s,
     false_alarm_count,
     false_alarms_per_minute,
     stable_mask,
 )
-from .neural import NeuralDetector
 from .training import (
     NO_AUGMENTATION,
     RIG_AUGMENTATION,
@@ -388,7 +388,7 @@ def after_aggregator(dataset: Any, probabilities: np.ndarray, case_index: np.nda
     Args:
         dataset: a slip dataset (``slip_20hz``, ``t_20hz_s``, ``onset_s`` per row).
         probabilities: the detector's probability per window of every row, in the order of
-            :func:`~bt_assembly.slip.training.windowed` over ``range(len(dataset))``.
+            :func:`~bt_assembly.slip_study.training.windowed` over ``range(len(dataset))``.
         case_index: the row of each window.
         window: the detector's window (its first ``window - 1`` ticks have no output).
         flag_threshold: the detector's decision threshold (for the vote).
@@ -396,7 +396,7 @@ def after_aggregator(dataset: Any, probabilities: np.ndarray, case_index: np.nda
 
     Returns:
         ``aggregator``, ``false_alarms`` (alarms raised while no slip is in the window,
-        :func:`~bt_assembly.slip.metrics.false_alarm_count` with ``settle_samples =
+        :func:`~bt_assembly.slip_study.metrics.false_alarm_count` with ``settle_samples =
         window - 1``), ``stable_minutes``, ``false_alarms_per_min`` (pooled),
         ``false_alarms_per_min_median`` (over rows), ``instances_with_false_alarm``,
         ``slipping_instances``, ``detected``, ``median_latency_s`` and ``latency_s`` (per
@@ -725,9 +725,10 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
     """Regenerate Tables I-III (and guard metrics) and write them into ``out_dir``.
 
     Args:
-        rig_dir: a rig dataset folder (:func:`~bt_assembly.slip.datasets.generate_rig_dataset`).
+        rig_dir: a rig dataset folder
+            (:func:`~bt_assembly.slip_study.datasets.generate_rig_dataset`).
         experimental_dir: an experimental dataset folder
-            (:func:`~bt_assembly.slip.experimental.generate_experimental_dataset`).
+            (:func:`~bt_assembly.slip_study.experimental.generate_experimental_dataset`).
         out_dir: where ``report.md``, ``report.json`` and ``fig6_lstm.png`` go (created).
         seed: seed of the splits, subsamples and training.
         epochs: training epochs of the neural networks (1 when ``quick``).

@@ -19,7 +19,7 @@ report keeps rig-trained and task-trained models apart.
 
 Labels: relative-motion slip when the block moves in the fingers faster than
 :data:`TASK_SLIP_SPEED_M_S` (5 mm/s: a settled grasp creeps at 1-2.5 mm/s in MuJoCo's soft
-contact, a slipping one at 20-40 mm/s), so :func:`~bt_assembly.slip.training.windowed` works
+contact, a slipping one at 20-40 mm/s), so :func:`~bt_assembly.slip_study.training.windowed` works
 on it as on the rig set.
 
 Folder layout (format ``bt-assembly-task-slip/2``): ``manifest.json`` (format, seed, episodes,
@@ -192,7 +192,7 @@ def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int 
 
 @dataclass
 class TaskDataset:
-    """A loaded task set, with the attributes :func:`~bt_assembly.slip.training.windowed`
+    """A loaded task set, with the attributes :func:`~bt_assembly.slip_study.training.windowed`
     reads (ragged: one array per episode)."""
 
     directory: Path

@@ -53,7 +53,7 @@ Randomization
     one shard per level by default.
 
 Folder layout (format ``"bt-assembly-xarm/1"``): like the rig dataset's
-(:mod:`bt_assembly.slip.datasets`): ``manifest.json`` (format, seed, generator parameters,
+(:mod:`bt_assembly.slip_study.datasets`): ``manifest.json`` (format, seed, generator parameters,
 versions, fingerprint, per-shard case ids and SHA-256, per-instance parameters as columns, the
 ranges used and the rig's, :data:`ARRAYS`), and ``shard_00000.npz`` ... written atomically,
 no object arrays (``numpy.load(..., allow_pickle=False)``). Re-running with the same
@@ -83,7 +83,7 @@ from bt_assembly.sim.arm import CartesianMove, top_down_rotation
 from bt_assembly.sim.friction import BodySlipSpeed, pair_index
 from bt_assembly.sim.scripted import BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from bt_assembly.sim.world import LOAD_CELL_PERIOD_S, AssemblyWorld
-from bt_assembly.slip.datasets import (
+from bt_assembly.slip_study.datasets import (
     _COMPARED_VERSIONS,
     MANIFEST_NAME,
     MP_START_METHOD,
@@ -98,7 +98,7 @@ from bt_assembly.slip.datasets import (
     _watch_parent,
     _write_manifest,
 )
-from bt_assembly.slip.datasets import ARRAYS as RIG_ARRAYS
+from bt_assembly.slip_study.datasets import ARRAYS as RIG_ARRAYS
 
 #: The format name and version written into the manifest and every shard.
 FORMAT = "bt-assembly-xarm/1"
@@ -677,7 +677,7 @@ class ExperimentalDataset:
     """A loaded experimental dataset: the arrays of :data:`ARRAYS` over the shards.
 
     Rows are instances in id order; the 20 Hz fields have the rig dataset's names and
-    meanings (:class:`~bt_assembly.slip.datasets.RigDataset`), so code reading
+    meanings (:class:`~bt_assembly.slip_study.datasets.RigDataset`), so code reading
     ``t_20hz_s``, ``force_20hz_n``, ``rel_disp_20hz_m``, ``rel_speed_20hz_m_s``,
     ``slip_20hz``, ``onset_s``, ``mu`` or ``normal_force_n`` takes either set.
     ``parameters`` holds every per-instance parameter (:class:`ExperimentalInstance`).

@@ -1,6 +1,6 @@
 """From a slip dataset to trained detectors: windows, tags, splits, training, evaluation.
 
-- :func:`windowed` turns the cases of a :class:`~bt_assembly.slip.datasets.RigDataset` into
+- :func:`windowed` turns the cases of a :class:`~bt_assembly.slip_study.datasets.RigDataset` into
   20-sample windows of the 20 Hz load-cell force and their tags (the paper's rel-motion(10),
   rel-motion(5) or incipient(2)), remembering each window's case.
 - Two splits: :func:`split_by_case` (the paper's 70/30 by case) and :func:`split_by_condition`
@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..slip.windows import TAG_MIN_FLAGS, sliding_windows, tag_windows
 from .datasets import RigDataset
 from .labels import REL_SPEED_THRESHOLD_M_S, incipient_labels, relative_motion_labels
 from .metrics import ConfusionMatrix
-from .windows import TAG_MIN_FLAGS, sliding_windows, tag_windows
 
 TAGGINGS = tuple(TAG_MIN_FLAGS)
 
@@ -126,7 +126,7 @@ def record_tags(dataset: RigDataset, row: int, tagging: str = "rel_motion_10",
     """The tags of one dataset row's windows (boolean, one per window, as :func:`windowed`).
 
     Relative-motion labels use the dataset's ``slip_speed_m_s`` when it has one (the task set's
-    5 mm/s), else :data:`~bt_assembly.slip.labels.REL_SPEED_THRESHOLD_M_S`; incipient labels
+    5 mm/s), else :data:`~bt_assembly.slip_study.labels.REL_SPEED_THRESHOLD_M_S`; incipient labels
     follow the row's ``onset_s``.
     """
     _check_tagging(tagging)
@@ -203,7 +203,7 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     windows, and evaluated on the held-out split (and on ``experimental``, an xarm dataset
     that is never trained on). ``train_on``: ``"rig"`` (``data`` is a rig set; ``split`` by
     condition or case) or ``"task"`` (``data`` is a task set,
-    :mod:`~bt_assembly.slip.task_data`; a seeded 75/25 split by episode). The training
+    :mod:`~bt_assembly.slip_study.task_data`; a seeded 75/25 split by episode). The training
     windows are augmented with ``augmentation`` (default: :data:`RIG_AUGMENTATION` for rig
     data unless the detector's ``AUGMENTED_TRAINING`` is false, as the paper's heuristic's;
     none for a task set, whose windows come from the xArm's own load cell).

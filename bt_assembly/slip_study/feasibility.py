@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .aggregators import make_aggregator
+from ..slip.aggregators import make_aggregator
 from .metrics import TIME_TOLERANCE_S
 from .training import record_tags
 
@@ -182,10 +182,10 @@ def dataset_latency_bound(dataset: Any, latency_s: float, aggregator: dict[str, 
 
     Args:
         dataset: a slip dataset (rig, experimental or task: ``t_20hz_s``, ``onset_s`` and
-            what :func:`~bt_assembly.slip.training.record_tags` reads).
+            what :func:`~bt_assembly.slip_study.training.record_tags` reads).
         latency_s: the latency to beat, in s.
         aggregator: ``{"kind": "vote" | "cusum", **params}`` (as the report's).
-        tagging: the windows' tagging (:data:`~bt_assembly.slip.training.TAGGINGS`).
+        tagging: the windows' tagging (:data:`~bt_assembly.slip_study.training.TAGGINGS`).
         flag_threshold: the detector's decision threshold.
         window_size: the detector's window, in samples.
 

@@ -9,7 +9,7 @@ and friction ranges, shaped like the rig set's records, the default noisy load c
 each of :data:`VARIANTS` and runs one trained detector on every trace: window-level
 sensitivity and specificity (rel-motion(10) tags), and, through the paper's vote (7 of 10),
 the share of slipping cases declared within :data:`CATCH_S` of the onset and the median
-latency. The slip report (:mod:`bt_assembly.slip.report`) runs it on Model 1;
+latency. The slip report (:mod:`bt_assembly.slip_study.report`) runs it on Model 1;
 ``bench/slip_ablation.py`` on the shipped rig LSTM.
 """
 
@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from ..sim.rig import RigCase, simulate_rig_case
-from .aggregators import aggregate
+from ..slip.aggregators import aggregate
+from ..slip.windows import sliding_windows, tag_windows
 from .metrics import ConfusionMatrix, detection_latency_s
-from .windows import sliding_windows, tag_windows
 
 #: Mechanisms switched off per variant (:meth:`RigCase.without`).
 VARIANTS: dict[str, tuple[str, ...]] = {
