@@ -20,11 +20,10 @@ from pathlib import Path
 
 from bt_assembly.slip_study.datasets import (
     MANIFEST_NAME,
-    MP_START_METHOD,
-    ProgressBar,
     generate_rig_dataset,
     load_rig_dataset,
 )
+from bt_assembly.workers import MP_START_METHOD, ProgressBar
 
 
 def run(out: Path, args: argparse.Namespace) -> dict[str, object]:

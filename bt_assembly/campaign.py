@@ -70,13 +70,14 @@ import time
 import types
 import typing
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import stats
 from .errors import UsageError, one_line
 from .files import (
     MAX_CAMPAIGN_RECORDS_BYTES,
@@ -87,6 +88,7 @@ from .files import (
 )
 from .records import FolderLock, append_lines, atomic_write, check_folder_writable
 from .runner import WORLD_PATH
+from .workers import process_pool, process_registry
 
 #: Relative speed of the held block in the fingers above which it slips, in m/s. A settled
 #: grasp creeps at 1-2.5 mm/s in MuJoCo's soft contact; the gentle grip's slip during the
@@ -426,24 +428,8 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     return result
 
 
-@functools.lru_cache(maxsize=4)
-def process_registry(plugins: str | None = None) -> Any:
-    """One plugin registry per process and plugin selection, shared by its episodes (loading
-    the entry points costs about a second)."""
-    from .plugins import load_registry
-
-    return load_registry(plugins)
-
-
-def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
-    """The Wilson score interval of a success rate (95 % by default)."""
-    if trials == 0:
-        return (0.0, 1.0)
-    p = successes / trials
-    denominator = 1 + z * z / trials
-    center = (p + z * z / (2 * trials)) / denominator
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return (max(0.0, center - half), min(1.0, center + half))
+#: The Wilson score interval of a success rate (95 %; no episodes: the whole range, (0, 1)).
+wilson_interval = functools.partial(stats.wilson_interval, z=1.959964, empty=(0.0, 1.0))
 
 
 def summarize(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -962,12 +948,7 @@ def _run_local(tree: str, seeds: list[int], options: dict[str, Any], workers: in
         for seed in seeds:
             finish(_episode_dict(tree, seed, options))
         return
-    import multiprocessing
-
-    from .slip_study.datasets import MP_START_METHOD
-
-    context = multiprocessing.get_context(MP_START_METHOD)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with process_pool(workers) as pool:
         pending: set[Future] = {pool.submit(_episode_dict, tree, s, options) for s in seeds}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)

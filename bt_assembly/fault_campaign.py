@@ -28,10 +28,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .campaign import Campaign, process_registry, run_campaign
+from .campaign import Campaign, run_campaign
 from .faults.matrix import FaultMatrix, load_fault_matrix
 from .records import FolderLock, atomic_write, check_folder_writable
 from .tree.loader import load_tree
+from .workers import process_registry
 
 SUMMARY_FILE = "faults_summary.json"
 TABLE_FILE = "faults.md"

@@ -20,8 +20,6 @@ from bt_assembly.slip_study.datasets import (
     ARRAYS,
     FORMAT,
     MANIFEST_NAME,
-    MP_START_METHOD,
-    ProgressBar,
     RigDatasetError,
     RigDatasetMismatchError,
     generate_rig_dataset,
@@ -29,6 +27,7 @@ from bt_assembly.slip_study.datasets import (
     randomized_case,
     rig_grid,
 )
+from bt_assembly.workers import MP_START_METHOD, ProgressBar
 
 SEED = 7
 TINY = dict(forces=3, frictions=2, duration_s=3.5, shard_size=2)

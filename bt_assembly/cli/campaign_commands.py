@@ -19,7 +19,7 @@ from .args import chosen_registry, non_negative_int, positive_float, positive_in
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from ..campaign import Campaign, run_campaign
-    from ..slip_study.datasets import ProgressBar
+    from ..workers import ProgressBar
 
     tree = resolve_tree(args.tree)
     registry = chosen_registry(args)
@@ -69,7 +69,7 @@ def _campaign_outputs(args: argparse.Namespace, default_out: str) -> tuple[Path,
 def _eval_faults(args: argparse.Namespace, tree: Path, registry: Registry, spec: Any) -> int:
     from ..fault_campaign import markdown_table, run_fault_campaign
     from ..faults.matrix import load_fault_matrix
-    from ..slip_study.datasets import ProgressBar
+    from ..workers import ProgressBar
 
     matrix = load_fault_matrix(args.faults, registry, spec)  # fails before any work
     out, workers = _campaign_outputs(args, f"runs/faults-{Path(tree).stem}-s{args.seed}-"

@@ -11,8 +11,9 @@ from .args import chosen_registry, non_negative_int, positive_int
 
 
 def cmd_slip_generate(args: argparse.Namespace) -> int:
-    from ..slip_study.datasets import ProgressBar, generate_rig_dataset
+    from ..slip_study.datasets import generate_rig_dataset
     from ..slip_study.experimental import generate_experimental_dataset
+    from ..workers import ProgressBar
 
     progress = None if args.quiet else ProgressBar(
         unit="episodes" if args.kind == "task" else "cases")

@@ -38,8 +38,8 @@ def _words(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_vision_generate(args: argparse.Namespace) -> int:
-    from ..slip_study.datasets import ProgressBar
     from ..vision.dataset import draw_labels, generate
+    from ..workers import ProgressBar
 
     progress = None if args.quiet else ProgressBar()
     manifest = generate(args.out, args.images, args.seed, val_fraction=args.val_fraction,

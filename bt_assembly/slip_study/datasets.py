@@ -48,16 +48,12 @@ import contextlib
 import hashlib
 import json
 import math
-import multiprocessing
-import multiprocessing.connection
 import os
 import sys
-import threading
 import time
 import zipfile
 import zlib
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any, NamedTuple
@@ -67,6 +63,7 @@ import numpy as np
 from bt_assembly.errors import BtAssemblyError
 from bt_assembly.sim.load_cell import LoadCellConfig
 from bt_assembly.sim.rig import RigCase, simulate_rig_case
+from bt_assembly.workers import ProgressFn, process_pool, run_bounded
 
 #: The format name and version written into the manifest and every shard.
 FORMAT = "bt-assembly-rig/1"
@@ -76,18 +73,6 @@ MANIFEST_NAME = "manifest.json"
 FORCE_RANGE_N = (0.02, 5.0)
 #: The paper's friction-coefficient range (first and last grid value).
 MU_RANGE = (0.2, 0.8)
-#: How the worker pool starts its processes. Measured on 2 cores: spawn and forkserver both
-#: take about 0.35 s longer than fork to start the pool (each worker imports bt-assembly and
-#: MuJoCo), under 0.5 % of a full 3000-case run, and the simulation runs at the same speed;
-#: fork is avoided because the parent may already hold MuJoCo, GL or threads.
-MP_START_METHOD = ("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
-                   else "spawn")
-
-#: Progress callback: ``progress(completed_cases, total_cases)``, called once at the start
-#: (with the cases kept from an earlier run) and after every case simulated.
-ProgressFn = Callable[[int, int], None]
-
-
 class ArraySpec(NamedTuple):
     """One array of a shard.
 
@@ -539,7 +524,8 @@ def generate_rig_dataset(
         shard_size: cases per shard file.
         progress: called as ``progress(completed_cases, total_cases)``, first with the cases
             kept from an earlier run, then after every simulated case; see
-            :class:`ProgressBar`. An exception raised in it stops the run like an interrupt.
+            :class:`~bt_assembly.workers.ProgressBar`. An exception raised in it stops the run
+            like an interrupt.
         overwrite: replace a dataset with other parameters found in ``out_dir`` (only its
             manifest and shard files are deleted) instead of raising.
 
@@ -665,48 +651,9 @@ def _run_pool(case_ids: Sequence[int], cases: Sequence[tuple[RigCase, int]],
     At most ``4 * workers`` cases are in flight, so results arrive close to submission order
     and few finished cases wait in memory for the rest of their shard.
     """
-    context = multiprocessing.get_context(MP_START_METHOD)
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_watch_parent)
-    pending: dict[Future[dict[str, Any]], int] = {}
-    queue = iter(case_ids)
-    try:
-        for i in _take(queue, 4 * workers):
-            pending[pool.submit(_run_case, i, cases[i], duration_s)] = i
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in sorted(finished, key=pending.__getitem__):
-                i = pending.pop(future)
-                finish(i, future.result())
-                for j in _take(queue, 1):
-                    pending[pool.submit(_run_case, j, cases[j], duration_s)] = j
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _watch_parent() -> None:
-    """Worker initializer: exit when the parent process dies.
-
-    A killed parent (SIGKILL, OOM) cannot shut its pool down, and idle workers would wait on
-    the call queue forever; multiprocessing gives each worker a sentinel of its parent.
-    """
-    parent = multiprocessing.parent_process()
-    if parent is None:
-        return
-
-    def watch() -> None:
-        multiprocessing.connection.wait([parent.sentinel])
-        os._exit(1)
-
-    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
-
-
-def _take(iterator: Iterable[int], n: int) -> list[int]:
-    out = []
-    for item in iterator:
-        out.append(item)
-        if len(out) == n:
-            break
-    return out
+    with process_pool(workers) as pool:
+        run_bounded(lambda i: pool.submit(_run_case, i, cases[i], duration_s), case_ids,
+                    4 * workers, finish)
 
 
 def _read_existing_manifest(directory: Path) -> dict[str, Any] | None:
@@ -738,56 +685,6 @@ def _keep_shard(path: Path, entry: dict[str, Any], known_sha256: str | None,
     except RigDatasetError:
         return "regenerate"
     return "keep" if str(arrays["fingerprint"]) == fingerprint else "foreign"
-
-
-class ProgressBar:
-    """A text progress bar for :func:`generate_rig_dataset`'s ``progress`` callback.
-
-    Draws ``\\r[#####.....] 1234/3000 cases, 45 s, ETA 30 s`` on ``stream`` (stderr by
-    default), at most ``max_rate_hz`` times a second, and ends the line when all cases are
-    done. The rate (and so the ETA) counts only the cases simulated since the first call.
-
-    Args:
-        stream: where to draw.
-        width: characters between the brackets.
-        max_rate_hz: redraw limit.
-        unit: what is counted (``cases``, ``episodes``).
-    """
-
-    def __init__(self, stream: IO[str] | None = None, width: int = 30,
-                 max_rate_hz: float = 10.0, unit: str = "cases") -> None:
-        self.stream = stream if stream is not None else sys.stderr
-        self.unit = unit
-        self.width = width
-        self.min_interval_s = 1.0 / max_rate_hz
-        self._start_s: float | None = None
-        self._start_done = 0
-        self._last_draw_s = -math.inf
-
-    def __call__(self, completed: int, total: int) -> None:
-        """Draw the bar for ``completed`` of ``total`` cases."""
-        now = time.monotonic()
-        if self._start_s is None:
-            self._start_s, self._start_done = now, completed
-        finished = completed >= total
-        if not finished and now - self._last_draw_s < self.min_interval_s:
-            return
-        self._last_draw_s = now
-        elapsed = now - self._start_s
-        fraction = completed / total if total else 1.0
-        filled = round(self.width * fraction)
-        bar = "#" * filled + "." * (self.width - filled)
-        rate_done = completed - self._start_done
-        if finished:
-            eta = ""
-        elif rate_done > 0 and elapsed > 0:
-            eta = f", ETA {(total - completed) * elapsed / rate_done:.0f} s"
-        else:
-            eta = ", ETA ?"
-        self.stream.write(f"\r[{bar}] {completed}/{total} {self.unit}, {elapsed:.0f} s{eta}")
-        if finished:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 @dataclass(frozen=True)

@@ -67,12 +67,10 @@ import contextlib
 import hashlib
 import json
 import math
-import multiprocessing
 import time
 import zipfile
 import zlib
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -86,7 +84,6 @@ from bt_assembly.sim.world import LOAD_CELL_PERIOD_S, AssemblyWorld
 from bt_assembly.slip_study.datasets import (
     _COMPARED_VERSIONS,
     MANIFEST_NAME,
-    MP_START_METHOD,
     ArraySpec,
     GenerationSummary,
     RigDatasetError,
@@ -95,10 +92,10 @@ from bt_assembly.slip_study.datasets import (
     _default_workers,
     _sha256,
     _versions,
-    _watch_parent,
     _write_manifest,
 )
 from bt_assembly.slip_study.datasets import ARRAYS as RIG_ARRAYS
+from bt_assembly.workers import process_pool, run_bounded
 
 #: The format name and version written into the manifest and every shard.
 FORMAT = "bt-assembly-xarm/1"
@@ -651,25 +648,9 @@ def _differences(old: Any, new: dict[str, Any]) -> list[str]:
 def _run_pool(case_ids: Sequence[int], plan: Sequence[ExperimentalInstance], workers: int,
               finish: Callable[[int, dict[str, Any]], None]) -> None:
     """Simulate in a process pool (at most ``2 * workers`` in flight), results in the parent."""
-    context = multiprocessing.get_context(MP_START_METHOD)
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_watch_parent)
-    pending: dict[Future[dict[str, Any]], int] = {}
-    queue = iter(case_ids)
-    try:
-        for i in queue:
-            pending[pool.submit(_run_instance, plan[i])] = i
-            if len(pending) == 2 * workers:
-                break
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in sorted(finished, key=pending.__getitem__):
-                i = pending.pop(future)
-                finish(i, future.result())
-                for j in queue:
-                    pending[pool.submit(_run_instance, plan[j])] = j
-                    break
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    with process_pool(workers) as pool:
+        run_bounded(lambda i: pool.submit(_run_instance, plan[i]), case_ids, 2 * workers,
+                    finish)
 
 
 @dataclass(frozen=True)

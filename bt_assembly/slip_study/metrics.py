@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..stats import wilson_interval
+
 #: Tolerance on sample instants, in s (a flag exactly at the onset instant counts as at it).
 TIME_TOLERANCE_S = 1e-9
 
@@ -35,40 +37,6 @@ def _as_bool_1d(name: str, values: np.ndarray | Sequence[bool]) -> np.ndarray:
     if arr.ndim != 1:
         raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
     return arr.astype(bool)
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion.
-
-    Unlike the normal (Wald) interval it stays inside [0, 1] and does not collapse to a point
-    at 0 or n successes, which matters for sensitivities near 100 % on few slips.
-
-    Args:
-        successes: number of successes, ``0 <= successes <= n``.
-        n: number of trials.
-        z: the standard-normal quantile (1.96: a two-sided 95 % interval).
-
-    Returns:
-        ``(low, high)``; ``(nan, nan)`` when ``n == 0``. For 8 of 10: (0.490, 0.943).
-
-    Raises:
-        ValueError: ``successes`` outside ``[0, n]``, negative ``n`` or ``z <= 0``.
-    """
-    if n < 0 or not 0 <= successes <= n:
-        raise ValueError(f"need 0 <= successes <= n, got successes={successes}, n={n}")
-    if not z > 0:
-        raise ValueError(f"z must be > 0, got {z}")
-    if n == 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    z2 = z * z
-    denominator = 1.0 + z2 / n
-    center = (p + z2 / (2 * n)) / denominator
-    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n)) / denominator
-    # at 0 or n successes one end is the proportion itself, up to rounding: pin it there
-    low = 0.0 if successes == 0 else max(0.0, center - half)
-    high = 1.0 if successes == n else min(1.0, center + half)
-    return (low, high)
 
 
 @dataclass(frozen=True)

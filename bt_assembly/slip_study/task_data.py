@@ -35,10 +35,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..workers import process_pool, process_registry
 
 FORMAT = "bt-assembly-task-slip/2"
 #: Earlier formats :func:`load_task_dataset` reads: ``/1`` has no samples before the push.
@@ -75,7 +74,6 @@ def record_push(tree: str, seed: int, faults: list[dict[str, Any]] = (),
     """Run one episode of ``tree`` (with ``faults``, :mod:`bt_assembly.faults` entries) and
     return its push-phase stream, preceded by up to ``pre_s`` of the settled grasp's stream
     (``pre_samples`` of them), or None if it never pushed (a failed detection or mate)."""
-    from ..campaign import process_registry
     from ..faults.matrix import faults_from_entries
     from ..resources import resolve_tree
     from ..runner import Runner
@@ -157,11 +155,7 @@ def generate_task_dataset(out_dir: str | Path, seed: int = 10000, episodes: int 
         jobs += [(f"{grip}_tug", tree, seed + episodes + i, [random_tug(seed + episodes + i)])
                  for i in range(episodes) for grip, tree in chosen.items()]
     results = []
-    from .datasets import MP_START_METHOD
-
-    # not fork: a parent that has rendered or run torch must not be forked (it can deadlock)
-    context = multiprocessing.get_context(MP_START_METHOD)
-    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context) as pool:
+    with process_pool(max(1, workers)) as pool:  # not forked: see MP_START_METHOD
         for done, result in enumerate(pool.map(_job, jobs), start=1):
             results.append(result)
             if progress:
