@@ -25,7 +25,7 @@ from .hookspecs import hookimpl  # noqa: E402
 from .plugins import load_registry  # noqa: E402
 from .runner import Runner  # noqa: E402
 from .tree.loader import load_tree, load_tree_text  # noqa: E402
-from .tree.params import Key, Param  # noqa: E402
+from .vocabulary.params import Key, Param  # noqa: E402
 
 __all__ = [
     "Behaviour",

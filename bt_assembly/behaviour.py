@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import py_trees
 
 from .context import RunContext
-from .tree.params import BlackboardRef, Key, Param, render_template, template_keys
+from .vocabulary.params import BlackboardRef, Key, Param, render_template, template_keys
 
 
 class ParameterValueError(RuntimeError):

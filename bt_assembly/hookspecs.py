@@ -44,8 +44,8 @@ def bt_assembly_register_nodes(register: Register) -> None:
     Args:
         register: ``register(name, factory)``; ``factory`` is a
             :class:`bt_assembly.Behaviour` subclass (a leaf, declared through its ``PARAMS``,
-            ``READS``, ``WRITES`` and docstring) or a :class:`bt_assembly.tree.catalogue.NodeType`
-            (for decorators and composites).
+            ``READS``, ``WRITES`` and docstring) or a
+            :class:`bt_assembly.vocabulary.catalogue.NodeType` (for decorators and composites).
     """
 
 

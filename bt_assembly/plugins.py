@@ -27,8 +27,8 @@ from . import hookspecs
 from .behaviour import Behaviour
 from .errors import UsageError, available, did_you_mean
 from .protocols import REQUIRED_METHODS
-from .tree.catalogue import Catalogue, NodeKind, NodeType, leaf_type
-from .tree.params import Key, Param
+from .vocabulary.catalogue import Catalogue, NodeKind, NodeType, leaf_type
+from .vocabulary.params import Key, Param
 
 ENTRY_POINT_GROUP = "bt_assembly.plugins"
 ENV_VAR = "BT_ASSEMBLY_PLUGINS"

@@ -39,7 +39,7 @@ import numpy as np
 
 from .errors import UsageError
 from .files import MAX_RUN_LOG_BYTES, MAX_RUN_LOG_LINE_BYTES, FileRefused, open_regular
-from .tree.params import Param
+from .vocabulary.params import Param
 
 FORMAT = "bt-assembly-runlog/1"
 _ARRAY_LIMIT = 64

@@ -32,8 +32,8 @@ from .errors import PluginError, UsageError
 from .plugins import Registry
 from .runlog import FORMAT, json_safe
 from .tree.builder import BuiltTree, Substitution, build_tree
-from .tree.params import MAX_TICK_PERIOD_S, MIN_TICK_PERIOD_S
 from .tree.spec import PluginChoice, TreeSpec
+from .vocabulary.params import MAX_TICK_PERIOD_S, MIN_TICK_PERIOD_S
 
 logger = logging.getLogger("bt_assembly.runner")
 

@@ -2,6 +2,7 @@
 
 from bt_assembly import hookimpl
 from bt_assembly.behaviours import basic, blackboard, composites, decorators
+from bt_assembly.tree.scripted import Scripted
 
 
 @hookimpl
@@ -13,6 +14,6 @@ def bt_assembly_register_nodes(register):
     register("running", basic.Running)
     register("wait", basic.Wait)
     register("log", basic.Log)
-    register("scripted", basic.Scripted)
+    register("scripted", Scripted)
     register("set_blackboard", blackboard.SetBlackboard)
     register("check_blackboard", blackboard.CheckBlackboard)

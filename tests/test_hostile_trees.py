@@ -31,7 +31,7 @@ from bt_assembly.runner import Runner
 from bt_assembly.sim.world import GRIP_FORCE_CEILING_N, AssemblyWorld
 from bt_assembly.tree import yaml_source
 from bt_assembly.tree.loader import INCLUDE_ANYWHERE_ENV, load_tree, load_tree_text
-from bt_assembly.tree.params import MAX_DURATION_S
+from bt_assembly.vocabulary.params import MAX_DURATION_S
 
 from conftest import REPO, deadline
 

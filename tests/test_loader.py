@@ -9,7 +9,7 @@ import pytest
 
 from bt_assembly import load_tree, load_tree_text
 from bt_assembly.errors import TreeError
-from bt_assembly.tree.params import BlackboardRef
+from bt_assembly.vocabulary.params import BlackboardRef
 
 
 def load(registry, text, **kwargs):

@@ -19,7 +19,7 @@ from py_trees.common import Status
 from bt_assembly import Behaviour, Key, Param, Runner, hookimpl, load_registry, load_tree_text
 from bt_assembly.errors import BtAssemblyError, TreeError, UsageError
 from bt_assembly.plugins import ENV_VAR, KINDS
-from bt_assembly.tree.catalogue import NodeKind
+from bt_assembly.vocabulary.catalogue import NodeKind
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE_MODULE = REPO / "examples" / "bt-assembly-example-plugin" / "bt_assembly_example"

@@ -16,7 +16,7 @@ from bt_assembly.slip.aggregators import (
     make_aggregator,
 )
 from bt_assembly.slip_study.metrics import false_alarms_per_minute
-from bt_assembly.tree.params import Param
+from bt_assembly.vocabulary.params import Param
 
 
 def first_true(flags) -> int:

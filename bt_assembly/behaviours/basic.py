@@ -1,15 +1,18 @@
-"""Basic leaves: fixed statuses, waiting in simulated time, logging, and scripted statuses."""
+"""Basic leaves: fixed statuses, waiting in simulated time and logging.
+
+The scripted leaf (``scripted``) lives in :mod:`bt_assembly.tree.scripted`, beside the
+substitution that puts it in place of real nodes.
+"""
 
 from __future__ import annotations
 
 import logging
-import re
 from typing import Any
 
 from py_trees.common import Status
 
 from ..behaviour import Behaviour
-from ..tree.params import MAX_DURATION_S, Param
+from ..vocabulary.params import MAX_DURATION_S, Param
 
 logger = logging.getLogger("bt_assembly.tree")
 
@@ -97,57 +100,3 @@ class Log(Behaviour):
         logger.log(getattr(logging, level.upper()), "%s: %s", self.path, message)
         self.context.record(self.path, "log", message, level=level)
         return Status.SUCCESS
-
-
-_STEP = re.compile(r"^(success|failure|running)(?:\*([0-9]+))?$")
-
-
-def parse_script(text: str) -> list[Status]:
-    """Parse ``running*3,success`` into a list of statuses.
-
-    Raises:
-        ValueError: on an unknown status word or a bad repeat count.
-    """
-    statuses: list[Status] = []
-    for part in (p.strip().lower() for p in text.split(",")):
-        match = _STEP.match(part)
-        if not match or (match.group(2) is not None and int(match.group(2)) < 1):
-            raise ValueError(
-                f"invalid status script step {part!r}: use success, failure or running, "
-                "optionally '*N' (for example 'running*3,success')"
-            )
-        statuses.extend([Status[match.group(1).upper()]] * int(match.group(2) or 1))
-    return statuses
-
-
-class Scripted(Behaviour):
-    """Play a fixed script of statuses, one per tick, then repeat the last one.
-
-    The script advances on every tick the node is ticked, across restarts, so a script
-    ``failure,success`` fails the first attempt and succeeds the retry. This is what
-    ``bt-assembly run --substitute`` puts in place of real nodes to test a tree's logic.
-
-    .. code-block:: yaml
-
-        - scripted: {script: "running*3,success"}
-    """
-
-    PARAMS = (Param("script", "str", "Statuses, e.g. 'running*3,success'.", blackboard=False),)
-
-    @staticmethod
-    def check(params: dict[str, Any]) -> list[str]:
-        try:
-            parse_script(params.get("script", ""))
-        except ValueError as error:
-            return [str(error)]
-        return []
-
-    def __init__(self, *args: Any, **kwargs: Any):
-        super().__init__(*args, **kwargs)
-        self.script = parse_script(self.params["script"])
-        self.played = 0
-
-    def update(self) -> Status:
-        status = self.script[min(self.played, len(self.script) - 1)]
-        self.played += 1
-        return status

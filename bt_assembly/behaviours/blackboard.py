@@ -7,7 +7,7 @@ import operator
 from py_trees.common import Status
 
 from ..behaviour import Behaviour
-from ..tree.params import Key, Param
+from ..vocabulary.params import Key, Param
 
 
 class SetBlackboard(Behaviour):

@@ -11,8 +11,8 @@ from typing import Any
 
 import py_trees
 
-from ..tree.catalogue import BuildRequest, NodeKind, NodeType
-from ..tree.params import Param
+from ..vocabulary.catalogue import BuildRequest, NodeKind, NodeType
+from ..vocabulary.params import Param
 
 _MEMORY = Param(
     "memory", "bool",

@@ -14,8 +14,8 @@ import py_trees
 from py_trees.common import Status
 
 from ..context import SimClock
-from ..tree.catalogue import BuildRequest, NodeKind, NodeType
-from ..tree.params import MAX_DURATION_S, Param
+from ..vocabulary.catalogue import BuildRequest, NodeKind, NodeType
+from ..vocabulary.params import MAX_DURATION_S, Param
 
 _CHILD = Param("child", "node", "The decorated child node.")
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 
 from ..sim.scripted import BLOCK_WIDTH_M, HOLD_HEIGHT_M
-from ..tree.params import Key, Param
+from ..vocabulary.params import Key, Param
 from .motion import (
     Gripper,
     Move,

@@ -35,7 +35,7 @@ from ..sim.layout import rectangles_gap
 from ..sim.scripted import BACK_OFF_M, BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from ..sim.world import BLOCKS as BLOCKS_IN_SCENE
 from ..sim.world import HEAVY_KEEP_OUT
-from ..tree.params import Key, Param
+from ..vocabulary.params import Key, Param
 
 #: Extra simulated time a move may take beyond its planned duration and settling.
 MOVE_TIMEOUT_MARGIN_S = 2.0

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..tree.params import Key, Param
+from ..vocabulary.params import Key, Param
 from .motion import Move, Plan, StepFailed, TaskBehaviour, Wait
 
 #: The wrist camera sees the whole block area from here (TCP, world frame, tool pointing down

@@ -10,7 +10,7 @@ from py_trees.common import Access, Status
 from ..behaviour import Behaviour
 from ..slip.aggregators import VoteAggregator
 from ..slip.detector import MAX_WINDOW_SIZE
-from ..tree.params import Key, Param
+from ..vocabulary.params import Key, Param
 
 
 class SlipGuard(Behaviour):

@@ -6,7 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..tree.params import Param
+from ..vocabulary.params import Param
 
 
 class InjectedFault(RuntimeError):

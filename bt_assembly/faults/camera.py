@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .base import SCHEDULE_PARAMS, Fault
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .base import SCHEDULE_PARAMS, Fault
 
 

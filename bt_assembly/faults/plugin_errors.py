@@ -6,7 +6,7 @@ The tree must contain it: the calling node fails (with its path and the exceptio
 
 from __future__ import annotations
 
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .base import SCHEDULE_PARAMS, Fault, InjectedFault
 
 #: The method a ``plugin_raises`` fault breaks when it names none, per plugin role.

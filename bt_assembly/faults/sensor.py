@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .base import SCHEDULE_PARAMS, Fault
 
 

@@ -47,7 +47,7 @@ import numpy as np
 from ..errors import BtAssemblyError, UsageError
 from ..protocols import BlockPose, CameraFrame
 from ..resources import scenes_dir
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .arm import HOME_Q, TCP_SITE, ArmController, ArmKinematics, Gripper
 from .camera import CameraRig
 from .friction import BodySlipSpeed, FrictionTexture, StaticKineticFriction, pair_index

@@ -15,7 +15,7 @@ threshold that meets a target rate (for example the vote's, measured with
 :func:`bt_assembly.slip_study.metrics.false_alarms_per_minute`) on stable-grasp probability traces.
 
 Both are streaming (``update`` once per tick, ``reset`` when a new grasp is settled), declare
-their parameters as ``PARAMS`` (:class:`bt_assembly.tree.params.Param`) so a tree file can
+their parameters as ``PARAMS`` (:class:`bt_assembly.vocabulary.params.Param`) so a tree file can
 choose and tune them, and carry a ``name`` for a registry (:data:`AGGREGATORS`).
 :func:`aggregate` runs one over a whole trace for evaluation.
 """
@@ -27,7 +27,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from bt_assembly.tree.params import Param
+from bt_assembly.vocabulary.params import Param
 
 
 @runtime_checkable

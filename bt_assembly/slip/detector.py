@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import UsageError, one_line
 from ..files import MAX_JSON_WEIGHTS_BYTES, FileRefused, read_bounded
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .windows import FEATURE_KINDS, StreamingWindow
 
 #: The tree-file parameters every trained detector plugin takes.

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
-from ..tree.params import REQUIRED, Param
+from ..vocabulary.params import REQUIRED, Param
 from .detector import MAX_WINDOW_SIZE
 
 COMBINERS = ("mean", "max")

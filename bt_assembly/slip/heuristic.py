@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .detector import (
     MAX_WINDOW_SIZE,
     WeightsError,

@@ -4,7 +4,7 @@ Two things happen on the way, both at build time:
 
 - *Substitution* (``--substitute PATTERN=SCRIPT``, like BehaviorTree.CPP's substitution rules):
   a node whose path matches the glob is replaced, subtree and all, by a
-  :class:`~bt_assembly.behaviours.basic.Scripted` leaf that plays the given statuses, so a
+  :class:`~bt_assembly.tree.scripted.Scripted` leaf that plays the given statuses, so a
   tree's logic can be tested without the simulator.
 - *Fault containment*: every node's ``initialise``, ``update`` and ``terminate`` are guarded, so
   an exception inside a behaviour (a plugin's included) makes that node FAILURE, records the
@@ -22,11 +22,11 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
-from ..behaviours.basic import Scripted, parse_script
 from ..context import RunContext
 from ..errors import UsageError
 from ..plugins import Registry
-from .catalogue import BuildRequest
+from ..vocabulary.catalogue import BuildRequest
+from .scripted import Scripted, parse_script
 from .spec import NodeSpec, TreeSpec
 
 logger = logging.getLogger("bt_assembly.tree")

@@ -45,8 +45,8 @@ from ..errors import Diagnostic, TreeError, UsageError, available, did_you_mean
 from ..files import MAX_TREE_BYTES, FileRefused, read_bounded
 from ..plugins import ROLES, Registry
 from ..resources import trees_dir
-from .catalogue import NodeKind, NodeType
-from .params import (
+from ..vocabulary.catalogue import NodeKind, NodeType
+from ..vocabulary.params import (
     KEY_PATTERN,
     MAX_TICK_PERIOD_S,
     MIN_TICK_PERIOD_S,

@@ -14,9 +14,9 @@ from __future__ import annotations
 from typing import Any
 
 from ..plugins import ROLES, Registry
-from .catalogue import NodeType
+from ..vocabulary.catalogue import NodeType
+from ..vocabulary.params import KEY_PATTERN, Param
 from .loader import FORMAT_VERSION
-from .params import KEY_PATTERN, Param
 
 _JSON_TYPES = {
     "int": {"type": "integer"},

@@ -1,7 +1,7 @@
 """The validated, fully expanded form of a tree file, ready to build.
 
 Subtree references and includes are already expanded, defaults filled in and parameters
-checked; ``"{key}"`` references are :class:`~bt_assembly.tree.params.BlackboardRef` objects.
+checked; ``"{key}"`` references are :class:`~bt_assembly.vocabulary.params.BlackboardRef` objects.
 :meth:`TreeSpec.to_dict` is what the run log stores, so a run can be replayed.
 """
 
@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from .params import BlackboardRef
+from ..vocabulary.params import BlackboardRef
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import UsageError, one_line
 from ..protocols import CameraFrame, Detection
-from ..tree.params import Param
+from ..vocabulary.params import Param
 from .pose import box_from_xywhr, estimate_pose
 from .weights_file import DEFAULT_WEIGHTS, build_network, load_weights
 
