@@ -29,6 +29,7 @@ from .errors import UsageError, available, did_you_mean
 from .protocols import REQUIRED_METHODS
 from .vocabulary.catalogue import Catalogue, NodeKind, NodeType, leaf_type
 from .vocabulary.params import Key, Param
+from .world_contract import WORLD_METHODS
 
 ENTRY_POINT_GROUP = "bt_assembly.plugins"
 ENV_VAR = "BT_ASSEMBLY_PLUGINS"
@@ -243,7 +244,8 @@ def _checked_factory(kind: str, name: str, factory: Any, plugin: str) -> Any:
         )
     if not callable(factory):
         raise RegistrationError(f"{kind} '{name}': factory {factory!r} is not callable")
-    missing = [m for m in REQUIRED_METHODS.get(kind, ()) if not callable(getattr(factory, m, None))]
+    required = WORLD_METHODS if kind == "scenes" else REQUIRED_METHODS.get(kind, ())
+    missing = [m for m in required if not callable(getattr(factory, m, None))]
     if missing:
         raise RegistrationError(
             f"{kind} '{name}': {getattr(factory, '__name__', factory)!r} lacks "

@@ -2,7 +2,9 @@
 
 These are :class:`typing.Protocol` classes, so a plugin needs no base class: the registry checks
 that a registered factory has the required methods and names the plugin and the missing method
-when it does not. The data classes here are what crosses the plugin boundary.
+when it does not. The data classes here are what crosses the plugin boundary. The world's
+contract (:class:`World` and the capabilities task nodes use) is in
+:mod:`bt_assembly.world_contract`; :class:`World` is re-exported here.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from .world_contract import World as World  # re-exported: the scene plugins' contract
 
 
 @runtime_checkable
@@ -123,20 +127,6 @@ class BlockDetector(Protocol):
 
     def detect(self, frame: CameraFrame) -> list[Detection]:
         """Return the blocks seen in ``frame``, best first within each color."""
-
-
-@runtime_checkable
-class World(Protocol):
-    """A simulated scene that a tree runs against, one control period per tick."""
-
-    def reset(self, seed: int) -> None:
-        """Start a new episode, randomized from ``seed``."""
-
-    def step(self, period_s: float) -> None:
-        """Advance the simulation by one control period."""
-
-    def close(self) -> None:
-        """Release resources (renderers, files)."""
 
 
 @runtime_checkable

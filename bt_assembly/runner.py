@@ -140,7 +140,16 @@ class Runner:
         Raises:
             PluginError: when a chosen plugin or the scene fails to start.
             UsageError: when a substitution matches no node.
+
+        When it raises, the world it created is closed again.
         """
+        try:
+            return self._start()
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self) -> dict[str, Any]:
         py_trees.blackboard.Blackboard.clear()
         for role, choices in self.spec.plugins.items():
             instances = [_instantiate(self.registry, c) for c in choices]
@@ -150,8 +159,8 @@ class Runner:
                 self.context.services[role] = instances[0]
         if self.spec.scene is not None:
             world = _instantiate(self.registry, self.spec.scene)
+            self.context.world = world  # first: a reset that raises still closes it
             world.reset(self.seed)
-            self.context.world = world
         if self.spec.faults:
             self._inject_faults()
         for key, value in self.spec.blackboard.items():
@@ -246,11 +255,14 @@ class Runner:
         Args:
             max_ticks: the tick limit.
             step: called with each tick record before the next tick (``--step`` waits there).
+
+        The world is closed also when :meth:`start` fails (a ``--substitute`` that matches no
+        node, a plugin that fails to start).
         """
-        if not self._started:
-            self.start()
         outcome = "TICK_LIMIT"
         try:
+            if not self._started:
+                self.start()
             for _ in range(max_ticks):
                 record = self.tick()
                 if record["status"] in (Status.SUCCESS.name, Status.FAILURE.name):

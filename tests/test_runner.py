@@ -42,7 +42,7 @@ class NoStatus(Behaviour):
         return "yes"
 
 
-class TestPlugin:
+class ExplodingNodes:
     @hookimpl
     def bt_assembly_register_nodes(self, register):
         register("explode", Explode)
@@ -50,8 +50,8 @@ class TestPlugin:
 
 
 @pytest.fixture(scope="module")
-def test_registry():
-    return load_registry("builtin", extra=[("test_nodes", TestPlugin())])
+def nodes_registry():
+    return load_registry("builtin", extra=[("test_nodes", ExplodingNodes())])
 
 
 def run(registry, text, *, max=100, **options):
@@ -59,8 +59,8 @@ def run(registry, text, *, max=100, **options):
 
 
 @pytest.mark.parametrize("phase", ["initialise", "update"])
-def test_exception_in_a_behaviour_fails_that_node_and_is_recorded(test_registry, phase):
-    result, records = run(test_registry, f"""\
+def test_exception_in_a_behaviour_fails_that_node_and_is_recorded(nodes_registry, phase):
+    result, records = run(nodes_registry, f"""\
         version: 1
         root:
           selector:
@@ -79,25 +79,25 @@ def test_exception_in_a_behaviour_fails_that_node_and_is_recorded(test_registry,
     assert f"boom in {phase}" in first["feedback"]["selector/bad"]
 
 
-def test_exception_in_terminate_is_recorded_and_the_status_kept(test_registry):
-    result, _ = run(test_registry, "version: 1\nroot: {explode: {phase: terminate}}\n")
+def test_exception_in_terminate_is_recorded_and_the_status_kept(nodes_registry):
+    result, _ = run(nodes_registry, "version: 1\nroot: {explode: {phase: terminate}}\n")
     assert result.outcome == "SUCCESS"
     assert "boom in terminate" in result.faults[0]["message"]
 
 
-def test_update_returning_a_non_status_is_a_fault(test_registry):
-    result, _ = run(test_registry, "version: 1\nroot: no_status\n")
+def test_update_returning_a_non_status_is_a_fault(nodes_registry):
+    result, _ = run(nodes_registry, "version: 1\nroot: no_status\n")
     assert result.outcome == "FAILURE"
     assert "not a Status" in result.faults[0]["message"]
 
 
-def test_tick_limit(test_registry):
-    result, records = run(test_registry, "version: 1\nroot: running\n", max=7)
+def test_tick_limit(nodes_registry):
+    result, records = run(nodes_registry, "version: 1\nroot: running\n", max=7)
     assert (result.outcome, result.ticks, result.exit_code) == ("TICK_LIMIT", 7, 3)
     assert records[-1]["outcome"] == "TICK_LIMIT"
 
 
-def test_a_raising_observer_is_detached_and_the_run_goes_on(test_registry):
+def test_a_raising_observer_is_detached_and_the_run_goes_on(nodes_registry):
     class Bad:
         def on_start(self, header):
             pass
@@ -108,14 +108,14 @@ def test_a_raising_observer_is_detached_and_the_run_goes_on(test_registry):
         def on_end(self, summary):
             pass
 
-    result, records = run(test_registry, "version: 1\nroot: {wait: {ticks: 3}}\n",
+    result, records = run(nodes_registry, "version: 1\nroot: {wait: {ticks: 3}}\n",
                           observers=[Bad()])
     assert result.outcome == "SUCCESS"
     assert len([r for r in records if r["type"] == "tick"]) == 4
 
 
-def test_records_hold_changes_only_and_the_header_holds_the_tree(test_registry):
-    _, records = run(test_registry, """\
+def test_records_hold_changes_only_and_the_header_holds_the_tree(nodes_registry):
+    _, records = run(nodes_registry, """\
         version: 1
         blackboard: {n: 0}
         root:
@@ -139,9 +139,9 @@ def test_records_hold_changes_only_and_the_header_holds_the_tree(test_registry):
     assert end == {"type": "end", "outcome": "SUCCESS", "ticks": 2, "time_s": 0.1, "faults": 0}
 
 
-def test_same_seed_same_records(test_registry):
+def test_same_seed_same_records(nodes_registry):
     text = "version: 1\nroot: {sequence: {memory: true, children: [{wait: {ticks: 2}}, success]}}\n"
-    assert run(test_registry, text, seed=4)[1] == run(test_registry, text, seed=4)[1]
+    assert run(nodes_registry, text, seed=4)[1] == run(nodes_registry, text, seed=4)[1]
 
 
 def test_substitution_replaces_a_subtree_and_scripts_the_recovery(registry):

@@ -89,7 +89,7 @@ class _Grasping(TaskBehaviour):
 
     def settled(self, force_n: float) -> None:
         self.write("grip_force_n", round(force_n, 4))
-        self.write("grasp_settled_at_s", round(float(self.world.time_s), 6))
+        self.write("grasp_settled_at_s", round(float(self.now_s), 6))
         self.write("grasp_settled", True)
 
 

@@ -136,14 +136,14 @@ class Move(Action):
             self.move = None
             raise StepFailed(f"{self.label}: target {self._where()} is out of reach",
                              target_m=self.position_m.tolist()) from None
-        self.started_s = world.time_s
+        self.started_s = node.now_s
         self.deadline_s = (self.started_s + self.move.duration_s + self.settle_s
                            + MOVE_TIMEOUT_MARGIN_S)
         self.settled_at_s: float | None = None
 
     def poll(self, node: TaskBehaviour) -> bool:
         world = node.world
-        now = world.time_s
+        now = node.now_s
         if self.move.failed:
             raise StepFailed(f"{self.label}: IK failed on the way to {self._where()}",
                              target_m=self.position_m.tolist())
@@ -181,12 +181,12 @@ class Gripper(Action):
         gripper = node.world.gripper
         gripper.command_opening_m(self.opening_m)
         self.target_m = gripper.target_opening_m  # clipped to the jaws' range
-        self.done_at_s = node.world.time_s + self.settle_s
+        self.done_at_s = node.now_s + self.settle_s
 
     def poll(self, node: TaskBehaviour) -> bool:
         commanded = node.world.gripper.commanded_opening_m
         at_target = commanded is not None and abs(commanded - self.target_m) < 1e-9
-        return at_target and node.world.time_s >= self.done_at_s - 1e-9
+        return at_target and node.now_s >= self.done_at_s - 1e-9
 
     def stop(self, node: TaskBehaviour) -> None:
         gripper = node.world.gripper
@@ -205,12 +205,12 @@ class Wait(Action):
         self.label = label
 
     def start(self, node: TaskBehaviour) -> None:
-        self.done_at_s = node.world.time_s + self.seconds
+        self.done_at_s = node.now_s + self.seconds
 
     def poll(self, node: TaskBehaviour) -> bool:
         if self.until is not None and self.until(node):
             return True
-        return node.world.time_s >= self.done_at_s - 1e-9
+        return node.now_s >= self.done_at_s - 1e-9
 
 
 Plan = Generator[Action, None, None]
@@ -228,7 +228,16 @@ class TaskBehaviour(Behaviour):
 
     @property
     def world(self) -> Any:
+        """The scene (:class:`bt_assembly.world_contract.TaskWorld`; under faults, the view
+        :class:`~bt_assembly.faults.injector.FaultyWorld` gives)."""
         return self.context.world
+
+    @property
+    def now_s(self) -> float:
+        """The simulated time of this tick: the run's clock, which every node and event reads
+        (the world's own ``time_s`` is the physics', kept equal to it by the runner; see
+        :mod:`bt_assembly.world_contract`)."""
+        return self.context.clock.time_s
 
     def initialise(self) -> None:
         self._plan: Plan | None = None

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -35,7 +34,9 @@ class DetectBlocks(TaskBehaviour):
     ``settle_s``, captures a frame from ``camera`` and runs the tree's ``vision`` plugin on it
     (``plugins: {vision: NAME}``). For each color, the most confident detection with a pose and
     a confidence of at least ``min_confidence`` is kept. The result is written to ``blocks`` as
-    plain numbers, and a ``detection`` event lists the blocks found and the detector's latency.
+    plain numbers, and a ``detection`` event lists the blocks found and the detection's
+    latency in simulated time (``latency_s``: 0 s, as the physics waits for the detector; a
+    detector's wall-clock speed is what ``bt-assembly vision eval`` reports).
 
     - RUNNING while moving to the observation pose.
     - SUCCESS when every block in ``required`` was found.
@@ -102,13 +103,15 @@ class DetectBlocks(TaskBehaviour):
         problem = _frame_problem(frame, self.param("width"), self.param("height"))
         if problem:
             raise StepFailed(f"bad camera frame: {problem}")
-        started = time.perf_counter()
+        captured_s = self.context.clock.time_s
         try:
             detections = list(detector.detect(frame))
         except Exception as error:
             raise StepFailed(f"vision plugin failed: {type(error).__name__}: "
                              f"{error}".splitlines()[0][:200]) from None
-        latency_s = time.perf_counter() - started
+        # simulated time, so that the run log of a seed is the same on every run (0 while the
+        # physics waits for the detector); `bt-assembly vision eval` measures the wall clock
+        latency_s = self.context.clock.time_s - captured_s
         blocks: dict[str, dict[str, float]] = {}
         minimum = self.param("min_confidence")
         for detection in detections:

@@ -2,7 +2,8 @@
 
 The runner (:class:`~bt_assembly.runner.Runner`) builds a :class:`FaultInjector` when the tree
 declares faults, and hands the tree a :class:`FaultyWorld` and faulty plugins in place of the
-real ones. Every control period, before the physics steps, the injector starts the faults
+real ones (:class:`FaultyWorld` implements :mod:`bt_assembly.world_contract` member by
+member). Every control period, before the physics steps, the injector starts the faults
 whose time or trigger has come and ends those whose duration is over (a ``fault_start`` or
 ``fault_end`` event on the node path ``faults/<index>:<type>``); after the steps it passes the
 new load-cell sample through the active faults. Ground truth (block poses, latches, the
@@ -23,6 +24,15 @@ import py_trees
 from ..errors import PluginError
 from ..sim.world import HISTORY_SAMPLES
 from ..tree.spec import PluginChoice
+from ..world_contract import (
+    ArmWorld,
+    Clocked,
+    Disturbances,
+    GripperWorld,
+    GroundTruth,
+    SceneChecks,
+    World,
+)
 from .base import Fault
 
 
@@ -137,14 +147,41 @@ class FaultInjector:
         return FaultyPlugin(service, role, methods, self) if methods else service
 
 
+#: The world members a :class:`FaultyWorld` passes through the active faults.
+INTERCEPTED = ("step", "load_cell_n", "load_cell_sample", "load_cell_history", "camera",
+               "telemetry")
+
+
+def _delegated(name: str, protocol: type) -> property:
+    """A read-only attribute of :class:`FaultyWorld` that is the real world's ``name``
+    (an AttributeError when the real world has none, as the real world would raise)."""
+    declared = protocol.__dict__[name]
+    doc = getattr(declared, "__doc__", None) or ""
+
+    def get(self: FaultyWorld) -> Any:
+        return getattr(self._world, name)
+
+    return property(get, doc=f"The real world's ``{name}`` (not faulted). {doc}".strip())
+
+
 class FaultyWorld:
     """The world as the tree perceives it under the active faults.
 
-    Everything not listed here is the wrapped world's own attribute (ground truth included).
+    Implements the world contract (:mod:`bt_assembly.world_contract`, every protocol of
+    :class:`~bt_assembly.world_contract.AssemblyScene`) member by member: ``step`` runs the
+    fault schedule, the load-cell stream (``load_cell_n``, ``load_cell_sample``,
+    ``load_cell_history``), ``camera`` and ``telemetry`` pass through the active faults, and
+    every other member is the real world's, unchanged (ground truth included). There is no
+    catch-all: a member the contract does not declare is not reachable through this view, so a
+    new sensor cannot bypass the faults unnoticed (:data:`INTERCEPTED` lists the faulted ones;
+    ``tests/test_world_contract.py`` checks that every declared member is here).
 
     Args:
         world: the real world.
         injector: the run's faults.
+
+    Attributes:
+        unfaulted: the real world (for code that must see the physics itself, never nodes).
     """
 
     def __init__(self, world: Any, injector: FaultInjector):
@@ -154,8 +191,34 @@ class FaultyWorld:
         self._sample = self._read_true()
         self._history: deque[tuple[float, float]] = deque(maxlen=HISTORY_SAMPLES)
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._world, name)
+    @property
+    def unfaulted(self) -> Any:
+        return self._world
+
+    # -- members passed through unchanged (World, Clocked, ArmWorld, GripperWorld,
+    #    SceneChecks, GroundTruth, Disturbances)
+    reset = _delegated("reset", World)
+    close = _delegated("close", World)
+    time_s = _delegated("time_s", Clocked)
+    kinematics = _delegated("kinematics", ArmWorld)
+    arm = _delegated("arm", ArmWorld)
+    tcp_pose = _delegated("tcp_pose", ArmWorld)
+    gripper = _delegated("gripper", GripperWorld)
+    data = _delegated("data", GripperWorld)
+    block_pose = _delegated("block_pose", SceneChecks)
+    blocks_between_pads = _delegated("blocks_between_pads", SceneChecks)
+    blocks_gripped = _delegated("blocks_gripped", SceneChecks)
+    latched = _delegated("latched", SceneChecks)
+    heavy_displacement_m = _delegated("heavy_displacement_m", SceneChecks)
+    params = _delegated("params", GroundTruth)
+    peak_grip_force_n = _delegated("peak_grip_force_n", GroundTruth)
+    block_in_tcp = _delegated("block_in_tcp", GroundTruth)
+    friction_utilization = _delegated("friction_utilization", GroundTruth)
+    heavy_mass_kg = _delegated("heavy_mass_kg", Disturbances)
+    set_heavy_mass_kg = _delegated("set_heavy_mass_kg", Disturbances)
+    apply_external_force = _delegated("apply_external_force", Disturbances)
+
+    # -- members the faults intercept (World.step, LoadCellWorld, CameraWorld, Telemetry)
 
     def _read_true(self) -> tuple[float, float]:
         reader = getattr(self._world, "load_cell_sample", None)
@@ -164,6 +227,8 @@ class FaultyWorld:
         return float(self._world.time_s), float(self._world.load_cell_n())
 
     def step(self, period_s: float) -> None:
+        """Start and end faults, step the real world, and pass a new load-cell sample through
+        the active faults."""
         self._injector.update(self._world)
         self._world.step(period_s)
         t_s, value_n = self._read_true()
@@ -188,6 +253,7 @@ class FaultyWorld:
         return [sample for sample in self._history if sample[0] > since_s]
 
     def camera(self, *args: Any, **kwargs: Any) -> Any:
+        """A frame of the real world's camera through the active camera faults."""
         return self._injector.frame(self._world.camera(*args, **kwargs))
 
     @property

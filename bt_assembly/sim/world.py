@@ -109,8 +109,8 @@ def _unit(rng: np.random.Generator | None, key: str) -> float:
 class AssemblyWorld:
     """The xArm-7 assembly scene: table, four magnetic blocks, a heavy object to push.
 
-    Implements :class:`bt_assembly.protocols.World` (see the module docstring for the task,
-    its randomizations and success conditions).
+    Implements the whole world contract, :class:`bt_assembly.world_contract.AssemblyScene`
+    (see the module docstring for the task, its randomizations and success conditions).
 
     Args:
         physics_timestep_s: physics step; must divide the load cell's 4 ms period. 2 ms (the
