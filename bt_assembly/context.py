@@ -51,6 +51,8 @@ class RunContext:
         rng: a generator seeded from ``seed``, for behaviours that randomize.
         world: the simulated world, or None for simulator-free trees.
         services: plugin instances by role (``slip_detector``, ``vision``, ...).
+        registry: the plugin registry the run was built from (for :meth:`default_service`),
+            or None.
         events: events recorded during the current tick; the runner drains them.
     """
 
@@ -59,6 +61,7 @@ class RunContext:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     world: Any = None
     services: dict[str, Any] = field(default_factory=dict)
+    registry: Any = None
     events: list[RunEvent] = field(default_factory=list)
 
     def record(self, node: str, kind: str, message: str, **data: Any) -> None:
@@ -75,3 +78,15 @@ class RunContext:
             return self.services[role]
         except KeyError:
             raise LookupError(f"the tree file chooses no plugin for role '{role}'") from None
+
+    def default_service(self, role: str) -> Any:
+        """A new instance of the plugin ``role`` gets when the tree file chooses none (the
+        registry's default for the role, such as the ``vote`` aggregator).
+
+        Raises:
+            LookupError: no registry, or no default for ``role``.
+        """
+        if self.registry is None:
+            raise LookupError(f"the tree file chooses no plugin for role '{role}', and the "
+                              "run has no registry to ask for a default")
+        return self.registry.default_instance(role)

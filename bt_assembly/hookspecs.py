@@ -55,7 +55,10 @@ def bt_assembly_register_slip_detectors(register: Register) -> None:
 
     Args:
         register: ``register(name, factory)``; ``factory(**params)`` returns an object that
-            implements :class:`bt_assembly.protocols.SlipDetector`. An optional ``PARAMS``
+            implements :class:`bt_assembly.protocols.StreamingSlipDetector` (what the slip
+            guard calls) and, to be trained with ``bt-assembly slip train``, also
+            :class:`bt_assembly.protocols.TrainableSlipDetector` (a factory with any of
+            ``fit``, ``save``, ``load`` must have all four methods). An optional ``PARAMS``
             attribute (a tuple of :class:`bt_assembly.Param`) lets the loader validate the
             parameters given in the tree file. A factory that combines other detectors (as
             :class:`bt_assembly.slip.ensemble.EnsembleDetector` does) names the parameter

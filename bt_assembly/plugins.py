@@ -26,7 +26,7 @@ import pluggy
 from . import hookspecs
 from .behaviour import Behaviour
 from .errors import UsageError, available, did_you_mean
-from .protocols import REQUIRED_METHODS
+from .protocols import OPTIONAL_METHODS, REQUIRED_METHODS
 from .vocabulary.catalogue import Catalogue, NodeKind, NodeType, leaf_type
 from .vocabulary.params import Key, Param
 from .world_contract import WORLD_METHODS
@@ -53,6 +53,10 @@ ROLES: dict[str, tuple[str, bool]] = {
     "vision": ("block_detectors", False),
     "observers": ("observers", True),
 }
+
+#: The plugin a role gets when the tree file chooses none (roles without one stay empty): the
+#: paper's 7-of-10 vote decides on the slip detector's flags.
+ROLE_DEFAULTS: dict[str, str] = {"slip_aggregator": "vote"}
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -156,6 +160,18 @@ class Registry:
                 f"unknown {label} '{name}'{did_you_mean(name, names)}; {available(names)}"
             ) from None
 
+    def default_instance(self, role: str) -> Any:
+        """A new instance, with default parameters, of the plugin that ``role`` gets when the
+        tree file chooses none (:data:`ROLE_DEFAULTS`).
+
+        Raises:
+            LookupError: ``role`` has no default.
+            UsageError: the default plugin is not registered.
+        """
+        if role not in ROLE_DEFAULTS:
+            raise LookupError(f"the tree file chooses no plugin for role '{role}'")
+        return self.get(ROLES[role][0], ROLE_DEFAULTS[role]).factory()
+
     # -- loading ---------------------------------------------------------------------------
 
     def add_plugin(self, name: str, plugin: object, info: PluginInfo) -> None:
@@ -246,6 +262,9 @@ def _checked_factory(kind: str, name: str, factory: Any, plugin: str) -> Any:
         raise RegistrationError(f"{kind} '{name}': factory {factory!r} is not callable")
     required = WORLD_METHODS if kind == "scenes" else REQUIRED_METHODS.get(kind, ())
     missing = [m for m in required if not callable(getattr(factory, m, None))]
+    started, needed = OPTIONAL_METHODS.get(kind, ((), ()))
+    if any(callable(getattr(factory, m, None)) for m in started):
+        missing += [m for m in needed if not callable(getattr(factory, m, None))]
     if missing:
         raise RegistrationError(
             f"{kind} '{name}': {getattr(factory, '__name__', factory)!r} lacks "

@@ -11,23 +11,57 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from .world_contract import World as World  # re-exported: the scene plugins' contract
 
+#: What an aggregator's ``update`` is fed each tick (its ``INPUT``): the detector's flag...
+FLAG = "flag"
+#: ... or its probability.
+PROBABILITY = "probability"
+
 
 @runtime_checkable
-class SlipDetector(Protocol):
-    """Classifies windows of fingertip normal force as slip or no slip.
+class StreamingSlipDetector(Protocol):
+    """Classifies the 20 Hz fingertip normal-force stream, one sample at a time: what the slip
+    guard calls on every tick.
 
-    A window is the last ``window_size`` samples of the 20 Hz load-cell stream, in newtons.
-    Batch use trains and evaluates on arrays of windows; streaming use feeds one sample per
-    control period and is what the slip guard calls on every tick.
+    A window is the last ``window_size`` samples of the stream, in newtons. Subclassing this
+    protocol gives :meth:`flag` (the rule below); a detector that only has the attributes and
+    methods gets the same rule from :func:`slip_flag`.
 
     Attributes:
         window_size: samples per window (the paper uses 20).
+        threshold: probability at or above which a window is flagged as slip.
+    """
+
+    window_size: int
+    threshold: float
+
+    def reset(self) -> None:
+        """Forget the streaming history (called when a new grasp starts)."""
+
+    def update(self, force_n: float) -> float:
+        """Feed one sample; return the slip probability of the latest window.
+
+        Returns NaN until ``window_size`` samples have been seen since :meth:`reset`.
+        """
+
+    def flag(self, probability: float) -> bool:
+        """Whether ``probability`` (one :meth:`update` result) flags slip: at or above
+        :attr:`threshold`; NaN (a window filling) never does."""
+        return probability == probability and probability >= self.threshold
+
+
+@runtime_checkable
+class TrainableSlipDetector(Protocol):
+    """A slip detector that is trained and evaluated on arrays of windows and keeps its
+    weights in a file: what ``bt-assembly slip train`` and the slip study use.
+
+    Attributes:
+        window_size: samples per window.
         threshold: probability at or above which a window is flagged as slip.
     """
 
@@ -40,21 +74,46 @@ class SlipDetector(Protocol):
     def predict_proba(self, windows: np.ndarray) -> np.ndarray:
         """Slip probability of each window: shape (n, window_size) -> (n,), values in [0, 1]."""
 
-    def reset(self) -> None:
-        """Forget the streaming history (called when a new grasp starts)."""
-
-    def update(self, force_n: float) -> float:
-        """Feed one sample; return the slip probability of the latest window.
-
-        Returns NaN until ``window_size`` samples have been seen since :meth:`reset`.
-        """
-
     def save(self, path: str | Path) -> None:
         """Write the trained detector to ``path`` in a format that cannot execute code."""
 
     @classmethod
-    def load(cls, path: str | Path) -> SlipDetector:
+    def load(cls, path: str | Path) -> TrainableSlipDetector:
         """Read a detector written by :meth:`save`; must not execute code from the file."""
+
+
+@runtime_checkable
+class SlipAggregator(Protocol):
+    """Turns a detector's per-tick output into the slip guard's decision (the paper's 7-of-10
+    vote, a CUSUM, ...).
+
+    Attributes:
+        INPUT: what :meth:`update` is fed: :data:`FLAG` (the detector's flag, a bool; the
+            default for an aggregator that declares none) or :data:`PROBABILITY`.
+    """
+
+    INPUT: ClassVar[str]
+
+    def update(self, value: Any) -> bool:
+        """Feed one tick's detector output; return whether slip is declared now."""
+
+    def reset(self) -> None:
+        """Forget the history (a new grasp starts)."""
+
+
+def slip_flag(detector: Any, probability: float) -> bool:
+    """``detector``'s flag for ``probability``: its own :meth:`~StreamingSlipDetector.flag`,
+    or, for a detector without one, the protocol's rule (at or above its ``threshold``)."""
+    own = getattr(detector, "flag", None)
+    if not callable(own):
+        return StreamingSlipDetector.flag(detector, probability)
+    return bool(own(probability))
+
+
+def aggregator_input(aggregator: Any) -> str:
+    """What ``aggregator``'s ``update`` is fed: its ``INPUT``, :data:`FLAG` when it declares
+    none."""
+    return getattr(aggregator, "INPUT", FLAG)
 
 
 @dataclass(frozen=True)
@@ -149,9 +208,16 @@ class TickObserver(Protocol):
 
 #: Methods each plugin kind's factory must provide (checked on registration).
 REQUIRED_METHODS: dict[str, tuple[str, ...]] = {
-    "slip_detectors": ("fit", "predict_proba", "reset", "update", "save", "load"),
+    "slip_detectors": ("reset", "update"),  # StreamingSlipDetector
     "slip_aggregators": ("update", "reset"),
     "block_detectors": ("detect",),
     "observers": ("on_start", "on_tick", "on_end"),
     "faults": ("start", "stop", "sample", "frame", "plugin_call"),
+}
+
+#: Optional contracts, checked on registration once a factory has any method that starts one:
+#: kind -> (those methods, all the methods it then needs). A slip detector with ``fit``,
+#: ``save`` or ``load`` is a :class:`TrainableSlipDetector`; one without is streaming only.
+OPTIONAL_METHODS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "slip_detectors": (("fit", "save", "load"), ("fit", "predict_proba", "save", "load")),
 }

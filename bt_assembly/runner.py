@@ -122,7 +122,7 @@ class Runner:
         self.substitutions = list(substitutions)
         self.record_blackboard = record_blackboard
         self.context = RunContext(clock=SimClock(period_s=spec.tick_period_s), seed=seed,
-                                  rng=np.random.default_rng(seed))
+                                  rng=np.random.default_rng(seed), registry=registry)
         self.observers = list(observers)
         self.tree: BuiltTree | None = None
         self._statuses: dict[str, str] = {}

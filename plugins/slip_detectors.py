@@ -6,7 +6,7 @@ tree."""
 
 from bt_assembly import hookimpl
 from bt_assembly.behaviours.slip_guard import SlipGuard
-from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
+from bt_assembly.slip.aggregators import AGGREGATORS
 from bt_assembly.slip.classical import RandomForestDetector, SvmDetector
 from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.heuristic import GradientHeuristic
@@ -26,8 +26,8 @@ def bt_assembly_register_slip_detectors(register):
 
 @hookimpl
 def bt_assembly_register_slip_aggregators(register):
-    register("vote", VoteAggregator)
-    register("cusum", CusumAggregator)
+    for name, factory in AGGREGATORS.items():  # vote, cusum
+        register(name, factory)
 
 
 @hookimpl

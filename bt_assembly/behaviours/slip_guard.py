@@ -8,7 +8,7 @@ from typing import Any
 from py_trees.common import Access, Status
 
 from ..behaviour import Behaviour
-from ..slip.aggregators import VoteAggregator
+from ..protocols import PROBABILITY, aggregator_input, slip_flag
 from ..slip.detector import MAX_WINDOW_SIZE
 from ..vocabulary.params import Key, Param
 
@@ -139,7 +139,8 @@ class SlipGuard(Behaviour):
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
-        self._aggregator = self.context.services.get("slip_aggregator") or VoteAggregator()
+        self._aggregator = (self.context.services.get("slip_aggregator")
+                            or self.context.default_service("slip_aggregator"))
         size = getattr(self._detector, "window_size", None)
         self._fill = size if isinstance(size, int) and 1 <= size <= MAX_WINDOW_SIZE \
             else MAX_WINDOW_SIZE
@@ -302,9 +303,8 @@ class SlipGuard(Behaviour):
         self._samples += 1
         if problem is not None:
             return self._detector_fault(problem, probability)
-        flag = probability == probability and probability >= self._detector.threshold
-        value = probability if getattr(self._aggregator, "INPUT", "flag") == "probability" \
-            else flag
+        flag = slip_flag(self._detector, probability)
+        value = probability if aggregator_input(self._aggregator) == PROBABILITY else flag
         declared = bool(self._aggregator.update(value))
         self._write(probability, flag, declared, True)
         if declared:

@@ -70,7 +70,8 @@ def cmd_slip_report(args: argparse.Namespace) -> int:
     from ..slip_study.report import build_report
 
     build_report(args.rig, args.experimental, args.out, seed=args.seed, epochs=args.epochs,
-                 quick=args.quick, progress=None if args.quiet else print)
+                 quick=args.quick, progress=None if args.quiet else print,
+                 registry=chosen_registry(args))
     print(f"wrote {args.out}/report.md, report.json and fig6_lstm.png")
     return 0
 

@@ -16,34 +16,21 @@ threshold that meets a target rate (for example the vote's, measured with
 
 Both are streaming (``update`` once per tick, ``reset`` when a new grasp is settled), declare
 their parameters as ``PARAMS`` (:class:`bt_assembly.vocabulary.params.Param`) so a tree file can
-choose and tune them, and carry a ``name`` for a registry (:data:`AGGREGATORS`).
-:func:`aggregate` runs one over a whole trace for evaluation.
+choose and tune them, and carry a ``name``; they implement
+:class:`bt_assembly.protocols.SlipAggregator` (``INPUT``: what ``update`` is fed). The plugin
+registry holds them (:data:`AGGREGATORS` are the built-ins it registers), for trees and the
+slip report alike. :func:`aggregate` runs one over a whole trace for evaluation.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar
 
 import numpy as np
 
+from bt_assembly.protocols import FLAG, PROBABILITY, aggregator_input
 from bt_assembly.vocabulary.params import Param
-
-
-@runtime_checkable
-class Aggregator(Protocol):
-    """A streaming slip decision from per-tick detector output."""
-
-    name: ClassVar[str]
-    #: what :meth:`update` is fed each tick: ``"flag"`` (bool) or ``"probability"``.
-    INPUT: ClassVar[str]
-    PARAMS: ClassVar[tuple[Param, ...]]
-
-    def update(self, value: Any) -> bool:
-        """Feed one tick's detector output; return whether slip is declared now."""
-
-    def reset(self) -> None:
-        """Forget the history (a new grasp starts)."""
 
 
 def _validated(declared: tuple[Param, ...], params: dict[str, Any], owner: str) -> dict[str, Any]:
@@ -79,7 +66,7 @@ class VoteAggregator:
     """
 
     name: ClassVar[str] = "vote"
-    INPUT: ClassVar[str] = "flag"
+    INPUT: ClassVar[str] = FLAG
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("window", "int", "Number of recent slip flags the vote looks at.", default=10,
               minimum=1, maximum=1000, blackboard=False),
@@ -146,7 +133,7 @@ class CusumAggregator:
     """
 
     name: ClassVar[str] = "cusum"
-    INPUT: ClassVar[str] = "probability"
+    INPUT: ClassVar[str] = PROBABILITY
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("drift", "float", "Probability subtracted per tick; below it evidence drains.",
               default=0.5, minimum=0.0, maximum=1.0, blackboard=False),
@@ -183,29 +170,43 @@ class CusumAggregator:
 
 
 #: The aggregators by name.
+#: The built-in aggregators by name: what the built-in ``slip_detectors`` plugin registers
+#: (``plugins/slip_detectors.py``), so a tree, the slip report and a plugin's own aggregators
+#: all come from the plugin registry.
 AGGREGATORS: dict[str, type[VoteAggregator] | type[CusumAggregator]] = {
     VoteAggregator.name: VoteAggregator,
     CusumAggregator.name: CusumAggregator,
 }
 
 
-def make_aggregator(kind: str, **params: Any) -> VoteAggregator | CusumAggregator:
-    """A new aggregator by name (``"vote"`` or ``"cusum"``) with validated parameters."""
+def make_aggregator(kind: str, *, registry: Any = None, **params: Any) -> Any:
+    """A new aggregator by name with validated parameters: a registered slip aggregator of
+    ``registry`` (a :class:`bt_assembly.plugins.Registry`: the built-ins and every plugin's),
+    or, without one, a built-in (:data:`AGGREGATORS`).
+
+    Raises:
+        ValueError: an unknown built-in or parameter.
+        UsageError: a name ``registry`` does not know.
+    """
+    if registry is not None:
+        return registry.get("slip_aggregators", kind).factory(**params)
     if kind not in AGGREGATORS:
         raise ValueError(f"unknown aggregator {kind!r}; known: {', '.join(AGGREGATORS)}")
     return AGGREGATORS[kind](**params)
 
 
-def aggregate(kind: str, values: np.ndarray | Sequence[float], flag_threshold: float = 0.5,
-              **params: Any) -> np.ndarray:
+def aggregate(kind: str, values: np.ndarray | Sequence[float], flag_threshold: float = 0.5, *,
+              registry: Any = None, **params: Any) -> np.ndarray:
     """Run a fresh aggregator over one trace, as the guard would tick by tick.
 
     Args:
-        kind: ``"vote"`` or ``"cusum"``.
-        values: per-tick detector output, shape (n,). For ``"vote"``: flags (boolean), or
-            probabilities, which are flagged where ``>= flag_threshold`` (NaN: no flag). For
-            ``"cusum"``: probabilities in [0, 1] (NaN: skipped).
-        flag_threshold: the detector's decision threshold, for a vote fed probabilities.
+        kind: the aggregator's name (``"vote"``, ``"cusum"``, or a plugin's in ``registry``).
+        values: per-tick detector output, shape (n,). For an aggregator fed flags (``vote``):
+            flags (boolean), or probabilities, which are flagged where ``>= flag_threshold``
+            (NaN: no flag). For one fed probabilities (``cusum``): probabilities in [0, 1]
+            (NaN: skipped).
+        flag_threshold: the detector's decision threshold, for flags from probabilities.
+        registry: where ``kind`` is looked up (:func:`make_aggregator`; None: the built-ins).
         **params: the aggregator's parameters (its ``PARAMS``).
 
     Returns:
@@ -218,16 +219,18 @@ def aggregate(kind: str, values: np.ndarray | Sequence[float], flag_threshold: f
     arr = np.asarray(values)
     if arr.ndim != 1:
         raise ValueError(f"values must be 1-D, got shape {arr.shape}")
-    aggregator = make_aggregator(kind, **params)
+    aggregator = make_aggregator(kind, registry=registry, **params)
+    fed_flags = aggregator_input(aggregator) == FLAG
+    if fed_flags:
+        arr = arr if arr.dtype == bool else np.asarray(arr, dtype=float) >= flag_threshold
     if isinstance(aggregator, VoteAggregator):
-        flags = arr if arr.dtype == bool else np.asarray(arr, dtype=float) >= flag_threshold
-        cumulative = np.concatenate(([0], np.cumsum(flags, dtype=np.int64)))
+        cumulative = np.concatenate(([0], np.cumsum(arr, dtype=np.int64)))
         ends = np.arange(1, arr.shape[0] + 1)
         counts = cumulative[ends] - cumulative[np.maximum(ends - aggregator.window, 0)]
         return counts >= aggregator.threshold
     update = aggregator.update
-    return np.fromiter((update(p) for p in np.asarray(arr, dtype=float).tolist()), dtype=bool,
-                       count=arr.shape[0])
+    fed = arr.tolist() if fed_flags else np.asarray(arr, dtype=float).tolist()
+    return np.fromiter((bool(update(v)) for v in fed), dtype=bool, count=arr.shape[0])
 
 
 def calibrate_cusum_threshold(stable_probabilities: Sequence[np.ndarray | Sequence[float]],

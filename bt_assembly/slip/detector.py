@@ -1,11 +1,12 @@
-"""What every window-based slip detector shares: streaming over the 20 Hz load-cell stream,
+r"""What every window-based slip detector shares: streaming over the 20 Hz load-cell stream,
 input validation, and a weights-file header that cannot execute code.
 
 A detector classifies one window of ``window_size`` force samples (N). :class:`WindowDetector`
-implements the streaming half of the :class:`bt_assembly.protocols.SlipDetector` protocol once:
-``update(force_n)`` pushes the sample into a preallocated ring buffer and, once a full window
-is there, returns ``predict_proba`` of that window. Subclasses implement ``fit``,
-``predict_proba``, ``save`` and ``load``.
+implements :class:`bt_assembly.protocols.StreamingSlipDetector` once (what the slip guard
+calls): ``update(force_n)`` pushes the sample into a preallocated ring buffer and, once a full
+window is there, returns ``predict_proba`` of that window; ``flag`` is the protocol's. Its
+subclasses are also :class:`bt_assembly.protocols.TrainableSlipDetector`\ s: they implement
+``fit``, ``predict_proba``, ``save`` and ``load``.
 
 Weights files are JSON (numbers and strings only) with a ``format`` field naming the detector
 kind and version; :func:`read_weights` refuses anything else with a one-line reason, so a pickle
@@ -35,6 +36,7 @@ import numpy as np
 
 from ..errors import UsageError, one_line
 from ..files import MAX_JSON_WEIGHTS_BYTES, FileRefused, read_bounded
+from ..protocols import StreamingSlipDetector
 from ..vocabulary.params import Param
 from .windows import FEATURE_KINDS, StreamingWindow
 
@@ -274,8 +276,9 @@ def check_windows(windows: np.ndarray, window_size: int) -> np.ndarray:
     return array
 
 
-class WindowDetector:
-    """Base class of detectors that classify fixed-length force windows.
+class WindowDetector(StreamingSlipDetector):
+    """Base class of detectors that classify fixed-length force windows (streaming here,
+    trainable in each subclass).
 
     Args:
         window_size: samples per window (the paper's 20).

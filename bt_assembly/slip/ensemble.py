@@ -23,8 +23,11 @@ with the file and line of a mistake):
           combine: mean
 
 The runner builds the members from the registry and hands the instances to
-:class:`EnsembleDetector`; in Python, pass detector objects directly. An ensemble is not
-trained itself: its members are, each with ``bt-assembly slip train``.
+:class:`EnsembleDetector`; in Python, pass detector objects directly. An ensemble is a
+:class:`~bt_assembly.protocols.StreamingSlipDetector` (with ``predict_proba`` for batch
+evaluation), not a :class:`~bt_assembly.protocols.TrainableSlipDetector`: its members are
+trained, each with ``bt-assembly slip train``. Its ``fit``, ``save`` and ``load`` only say so
+(a :class:`~bt_assembly.errors.UsageError` pointing at the members).
 """
 
 from __future__ import annotations
@@ -35,13 +38,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..protocols import StreamingSlipDetector
 from ..vocabulary.params import REQUIRED, Param
 from .detector import MAX_WINDOW_SIZE
 
 COMBINERS = ("mean", "max")
 
 
-class EnsembleDetector:
+class EnsembleDetector(StreamingSlipDetector):
     """Slip probability as the mean (or the max) of its members' probabilities.
 
     Streaming: every sample goes to every member; the probability is NaN until each member has

@@ -6,9 +6,10 @@ block slid in the fingers, and recorded 100 slip instances at 250 Hz, down-sampl
 :func:`generate_experimental_dataset` does the same in :class:`~bt_assembly.sim.world.AssemblyWorld`
 with contact and sensor parameters drawn from ranges the slip rig never uses
 (:data:`EXPERIMENTAL_RANGES` against :data:`RIG_RANGES`), so that this set plays the role of the
-paper's real data (DESIGN.md, "Slip detection"): never train the reported simulation models on
-it. :func:`load_experimental_dataset` reads it back with the rig dataset's field names for the
-20 Hz traces, so training and evaluation code takes either set.
+paper's real data (README, "Slip detection"; the design notes are not shipped): never train
+the reported simulation models on it, so that their scores on it measure the gap to another
+setup. :func:`load_experimental_dataset` reads it back with the rig dataset's field names for
+the 20 Hz traces, so training and evaluation code takes either set.
 
 One instance (``t = 0`` is the start of the record)
     1. A fresh world (``randomize=False``; layout from the instance's ``episode_seed``) with

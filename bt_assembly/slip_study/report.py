@@ -135,6 +135,7 @@ from ..slip.aggregators import aggregate
 from ..slip.classical import RandomForestDetector, SvmDetector
 from ..slip.heuristic import GradientHeuristic
 from ..slip.neural import NeuralDetector
+from ..workers import process_registry
 from .ablation import run_ablation
 from .datasets import load_rig_dataset
 from .experimental import load_experimental_dataset
@@ -174,16 +175,6 @@ FORCE_BAND_N = (1.5, 2.5)
 #: The four metric cells of every row.
 CELLS = ("rig_sensitivity", "rig_specificity", "exp_sensitivity", "exp_specificity")
 
-#: The paper's input labels -> feature kinds (rows 11-12 of Table III: see the docstring).
-INPUTS = {"Force": "force", "Normalized Force": "normalized_force",
-          "Force Gradient": "gradient", "Normalized Force Gradient": "normalized_gradient",
-          "Gradient Force": "gradient"}
-#: The paper's labelling approaches -> taggings.
-LABELINGS = {"Rel. motion (10)": "rel_motion_10", "Rel. motion (5)": "rel_motion_5",
-             "Incipient (2)": "incipient_2", "Rel. motion": "rel_motion_10"}
-#: Table II's model labels -> detector names.
-MODELS = {"Basic RNN": "rnn", "CNN": "cnn", "SVM": "svm", "Random Forest": "random_forest",
-          "LSTM": "lstm"}
 TRAINED_ON = {"Simulation data": "rig", "Experimental data": "experimental"}
 
 
@@ -251,8 +242,9 @@ _TRAIN_ORDER = ("svm", "random_forest", "cnn", "lstm", "rnn")
 
 def paper_table2(model: str, trained_on: str) -> dict[str, Any] | None:
     """The paper's Table II row of a detector name and ``"rig"`` / ``"experimental"``."""
+    label = dict(TABLE2_MODELS).get(model)
     for row in PAPER["table2"]:
-        if MODELS[row["model"]] == model and TRAINED_ON[row["trained_on"]] == trained_on:
+        if row["model"] == label and TRAINED_ON[row["trained_on"]] == trained_on:
             return row
     return None
 
@@ -302,7 +294,9 @@ def _clean(value: Any) -> Any:
 class _Context:
     """Datasets, splits and windows shared by the report's rows."""
 
-    def __init__(self, rig_dir: Any, experimental_dir: Any, seed: int, quick: bool):
+    def __init__(self, rig_dir: Any, experimental_dir: Any, seed: int, quick: bool,
+                 registry: Any):
+        self.registry = registry if registry is not None else process_registry()
         self.rig = load_rig_dataset(rig_dir)
         self.exp = load_experimental_dataset(experimental_dir)
         self.seed = seed
@@ -381,8 +375,8 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
 
 
 def after_aggregator(dataset: Any, probabilities: np.ndarray, case_index: np.ndarray,
-                     window: int, flag_threshold: float, aggregator: dict[str, Any]
-                     ) -> dict[str, Any]:
+                     window: int, flag_threshold: float, aggregator: dict[str, Any], *,
+                     registry: Any = None) -> dict[str, Any]:
     """False alarms and latencies of a detector's probabilities after one aggregator.
 
     Args:
@@ -392,7 +386,8 @@ def after_aggregator(dataset: Any, probabilities: np.ndarray, case_index: np.nda
         case_index: the row of each window.
         window: the detector's window (its first ``window - 1`` ticks have no output).
         flag_threshold: the detector's decision threshold (for the vote).
-        aggregator: ``{"kind": "vote" | "cusum", **params}``.
+        aggregator: ``{"kind": NAME, **params}``: ``vote``, ``cusum`` or a plugin's.
+        registry: the plugin registry ``NAME`` is looked up in (None: the built-ins).
 
     Returns:
         ``aggregator``, ``false_alarms`` (alarms raised while no slip is in the window,
@@ -408,7 +403,8 @@ def after_aggregator(dataset: Any, probabilities: np.ndarray, case_index: np.nda
     for row_index in range(len(dataset)):
         p = probabilities[case_index == row_index]
         ticks = np.concatenate((np.full(window - 1, np.nan), p))
-        flags = aggregate(aggregator["kind"], ticks, flag_threshold=flag_threshold, **params)
+        flags = aggregate(aggregator["kind"], ticks, flag_threshold=flag_threshold,
+                          registry=registry, **params)
         labels = np.asarray(dataset.slip_20hz[row_index], dtype=bool)
         t = np.asarray(dataset.t_20hz_s[row_index], dtype=float)
         onset = float(dataset.onset_s[row_index])
@@ -451,8 +447,8 @@ def _guard_metrics(ctx: _Context, model: str, detector: Any, row: dict[str, Any]
     data = ctx.windows("exp_all", "rel_motion_10")
     probabilities = detector.predict_proba(data.windows)
     args = (probabilities, data.case_index, detector.window_size, detector.threshold)
-    entry.update(after_aggregator(ctx.exp, *args, VOTE))
-    entry["cusum"] = after_aggregator(ctx.exp, *args, CUSUM)
+    entry.update(after_aggregator(ctx.exp, *args, VOTE, registry=ctx.registry))
+    entry["cusum"] = after_aggregator(ctx.exp, *args, CUSUM, registry=ctx.registry)
     return entry
 
 
@@ -721,7 +717,8 @@ def _write(out_dir: Path, report: dict[str, Any]) -> None:
 
 def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str | Path, *,
                  seed: int = 0, epochs: int = 10, quick: bool = False,
-                 progress: Callable[[str], Any] | None = print) -> dict[str, Any]:
+                 progress: Callable[[str], Any] | None = print,
+                 registry: Any = None) -> dict[str, Any]:
     """Regenerate Tables I-III (and guard metrics) and write them into ``out_dir``.
 
     Args:
@@ -734,6 +731,9 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
         epochs: training epochs of the neural networks (1 when ``quick``).
         quick: 1 epoch and subsampled windows (see the module docstring), for smoke tests.
         progress: called with one line of text per step (None: silent).
+        registry: the plugin registry whose slip aggregators the guard metrics run (the
+            one a tree would use; None: the default plugins', :func:`~bt_assembly.workers.
+            process_registry`).
 
     Returns:
         The report as written to ``report.json`` (keys: the module docstring).
@@ -746,7 +746,7 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     epochs = 1 if quick else int(epochs)
-    ctx = _Context(rig_dir, experimental_dir, seed, quick)
+    ctx = _Context(rig_dir, experimental_dir, seed, quick, registry)
     call = (f"build_report({str(rig_dir)!r}, {str(experimental_dir)!r}, {str(out_dir)!r}, "
             f"seed={seed}, epochs={epochs}, quick={quick})")
     report: dict[str, Any] = {

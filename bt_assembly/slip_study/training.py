@@ -220,6 +220,11 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     if getattr(factory, "MEMBERS", None) is not None:
         raise UsageError(f"slip train: '{name}' combines trained detectors and is not trained "
                          f"itself; train each of its members")
+    untrainable = [m for m in ("fit", "predict_proba", "save", "load")
+                   if not callable(getattr(factory, m, None))]
+    if untrainable:
+        raise UsageError(f"slip train: '{name}' is a streaming-only slip detector (it lacks "
+                         f"{', '.join(untrainable)} of a TrainableSlipDetector)")
     if train_on == "task":
         from .task_data import load_task_dataset
 
