@@ -3,9 +3,9 @@
 :func:`add_parsers` adds the ``vision`` command to the main parser's subparsers; each action's
 handler returns the exit status, and errors caused by the user are raised as
 :class:`~bt_assembly.errors.UsageError` (printed as one line by the main command). The module
-also runs on its own (``python -m bt_assembly.cli.vision_commands ...``), with the same
-arguments. The parser class and the argument types are the other groups' (:mod:`.args`), so the
-errors read the same.
+also runs on its own: :func:`main` takes the words after ``vision`` (from a shell,
+``python -m bt_assembly.cli vision ...`` is the same). The parser class and the argument types
+are the other groups' (:mod:`.args`), so the errors read the same.
 """
 
 from __future__ import annotations
@@ -151,7 +151,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point: ``python -m bt_assembly.cli.vision_commands ACTION ...``."""
+    """Stand-alone entry point: ``main(["ACTION", ...])`` runs ``bt-assembly vision ACTION ...``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = ArgumentParser(prog="bt-assembly")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -163,6 +163,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(one_line(f"bt-assembly: error: {error}"), file=sys.stderr)
         return error.exit_code
 
-
-if __name__ == "__main__":
-    sys.exit(main())
