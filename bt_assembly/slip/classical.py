@@ -35,6 +35,9 @@ too, so a fitted and a loaded forest share one code path): all trees and windows
 level at a time, leaves pointing at themselves. As scikit-learn does, features are cast to
 float32 before they are compared with the (float64) split thresholds, so the traversal picks
 the same leaves and matches ``RandomForestClassifier.predict_proba`` to rounding (~1e-16).
+
+Size: two detectors and their weights readers in one module: both train on the same prepared
+features, and each reader checks every number it loads (the forest node by node).
 """
 
 from __future__ import annotations

@@ -52,6 +52,10 @@ with the torch model run in float64 to about 1e-15 and with the float32 model to
 rounding (at most 1.3e-6 in probability over 12,200 rig windows, on every shipped network).
 ``stream_backend = "torch"`` restores the old per-sample torch call (for comparison;
 ``bench/bench_slip_stream.py`` times both).
+
+Size: one detector class for the three networks (one ``fit``, ``save`` and ``load``), the
+incremental streaming form of each network, and the weights reader that checks every tensor
+before it is used; they change together.
 """
 
 from __future__ import annotations

@@ -40,6 +40,10 @@ Resuming
     :class:`RigDatasetMismatchError` naming each difference, unless ``overwrite=True``. The
     archives' bytes carry zip timestamps, so a regenerated shard has a new SHA-256 but the same
     arrays. Two generators must not write the same folder at once (there is no lock).
+
+Size: the rig set's plan, shards, generation, checks and loading in one module; the
+sharded-dataset part is shared with :mod:`.experimental` and is to move into one module of
+its own (issue 17, item 5), which will take this one under 500 lines.
 """
 
 from __future__ import annotations

@@ -60,6 +60,10 @@ ranges used and the rig's, :data:`ARRAYS`), and ``shard_00000.npz`` ... written 
 no object arrays (``numpy.load(..., allow_pickle=False)``). Re-running with the same
 parameters keeps the shards whose SHA-256 matches the manifest; other parameters raise
 :class:`ExperimentalDatasetMismatchError` unless ``overwrite=True``.
+
+Size: the recording of one instance in the assembly world and the set's generation and
+loading; its shard handling is :mod:`.datasets`' (to become one sharded-dataset module,
+issue 17, item 5).
 """
 
 from __future__ import annotations

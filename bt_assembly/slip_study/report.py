@@ -116,6 +116,10 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         null when Model 1 could not be trained.
     ``runtime_s``
         Wall time of :func:`build_report` so far.
+
+Size: one pipeline (train, evaluate, compare with the paper, write Markdown, JSON and the
+figure) whose steps nothing else uses; split, its modules would only pass the same context
+between them.
 """
 
 from __future__ import annotations
