@@ -150,6 +150,16 @@ def test_include_of_a_sibling_below_and_a_builtin_tree_still_works(registry, tmp
     assert any(f.endswith("demo.yaml") for f in spec.files)
 
 
+def test_a_builtin_tree_is_included_by_name_from_anywhere(registry, tmp_path):
+    tree = write(tmp_path / "t.yaml", "version: 1\nroot: {include: builtin:demo}\n")
+    spec = load_tree(tree, registry)
+    assert spec.files[1].endswith("demo.yaml")
+    escape = write(tmp_path / "e.yaml", "version: 1\nroot: {include: builtin:../../x}\n")
+    with pytest.raises(TreeError) as error:
+        load_tree(escape, registry)
+    assert "cannot include 'builtin:../../x': it is outside" in problems(error)[0]
+
+
 def test_dot_dot_escape_is_refused(registry, tmp_path):
     write(tmp_path / "lib.yaml", "version: 1\nroot: success\n")
     tree = write(tmp_path / "project" / "t.yaml", "version: 1\nroot: {include: ../lib.yaml}\n")

@@ -74,6 +74,8 @@ DIRECTIVES = ("subtree", "include")
 #: built-in trees: an environment variable, not an option, so that one setting reaches every
 #: command that loads trees and the campaign's worker processes, which load the tree again.
 INCLUDE_ANYWHERE_ENV = "BT_ASSEMBLY_INCLUDE_ANYWHERE"
+#: An include naming a built-in tree (``include: builtin:assembly``) rather than a file.
+BUILTIN_PREFIX = "builtin:"
 
 
 @dataclass
@@ -203,8 +205,13 @@ class _Loader:
         if "\0" in params["file"]:
             self.error(document, path, "include file name contains a NUL character")
             return None
+        name = params["file"]
+        # ``builtin:NAME``: a built-in tree by name, from anywhere (as the command line takes it)
+        relative = f"{name.removeprefix(BUILTIN_PREFIX)}.yaml" if name.startswith(BUILTIN_PREFIX) \
+            else name
+        base = trees_dir() if name.startswith(BUILTIN_PREFIX) else scope.directory
         try:
-            target = (scope.directory / params["file"]).resolve()
+            target = (base / relative).resolve()
         except (OSError, RuntimeError) as error:  # RuntimeError: a symlink loop (3.11)
             self.error(document, path, f"cannot include '{params['file']}': "
                        f"{getattr(error, 'strerror', None) or error}")
