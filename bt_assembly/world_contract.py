@@ -86,13 +86,13 @@ class ArmWorld(Protocol):
 
     @property
     def kinematics(self) -> Any:
-        """The arm's kinematic model (:class:`bt_assembly.sim.arm.ArmKinematics`): nodes use
+        """The arm's kinematic model (:class:`bt_assembly.sim.kinematics.ArmKinematics`): nodes use
         ``forward(q)`` and ``solve_ik`` to plan and check reach, and hand it to the trajectories
-        they start (:class:`~bt_assembly.sim.arm.CartesianMove`)."""
+        they start (:class:`~bt_assembly.sim.trajectory.CartesianMove`)."""
 
     @property
     def arm(self) -> Any:
-        """The arm controller (:class:`bt_assembly.sim.arm.ArmController`): nodes ``start`` a
+        """The arm controller (:class:`bt_assembly.sim.servo.ArmController`): nodes ``start`` a
         move, read ``move``, ``busy`` and ``q_ref`` (the reference pose, where the next move
         starts) and ``preempt`` a move when they stop."""
 
@@ -107,9 +107,10 @@ class GripperWorld(Protocol):
 
     @property
     def gripper(self) -> Any:
-        """The gripper device (:class:`bt_assembly.sim.arm.Gripper`): nodes command an opening
-        (``command_opening_m``, ``command_closure``, ``open``) and read ``commanded_opening_m``,
-        ``target_opening_m``, ``max_opening_m`` and ``opening_m(data)``."""
+        """The gripper device (:class:`bt_assembly.sim.gripper_device.Gripper`): nodes command
+        an opening (``command_opening_m``, ``command_closure``, ``open``) and read
+        ``commanded_opening_m``, ``target_opening_m``, ``max_opening_m`` and
+        ``opening_m(data)``."""
 
     @property
     def data(self) -> Any:

@@ -3,7 +3,7 @@
 
   Include it at the top level of a scene, right under <mujoco>:  <include file="xarm7.xml"/>
   The including scene owns <compiler>, <option> and the floor/table; it must set
-  <compiler angle="radian"/> (joint ranges below are in radians; bt_assembly.sim.arm checks it)
+  <compiler angle="radian"/> (joint ranges below are in radians; bt_assembly.sim.kinematics checks it)
   and should use integrator="implicitfast", timestep 0.002, cone="elliptic".
 
   Sources (see /work/shared/reference/xarm7-kinematics.md):

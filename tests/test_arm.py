@@ -1,4 +1,5 @@
-"""The simulated xArm-7 (scenes/xarm7.xml) and its controller (bt_assembly.sim.arm).
+"""The simulated xArm-7 (scenes/xarm7.xml) and its controller (bt_assembly.sim: kinematics,
+rotations, trajectory, servo, gripper_device).
 
 Numbers checked against /work/shared/reference/xarm7-kinematics.md: the chain's masses and joint
 ranges, the zero-pose flange, the home TCP; then IK accuracy through the simulated servos, a
@@ -14,19 +15,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from bt_assembly.sim.arm import (
-    HOME_Q,
-    ArmController,
-    ArmKinematics,
-    CartesianMove,
-    Gripper,
-    JointMove,
-    UnreachableTarget,
-    minimum_jerk,
-    rotation_angle_rad,
-    tilted_rotation,
-    top_down_rotation,
-)
+from bt_assembly.sim.gripper_device import Gripper
+from bt_assembly.sim.kinematics import HOME_Q, ArmKinematics, UnreachableTarget
+from bt_assembly.sim.rotations import rotation_angle_rad, tilted_rotation, top_down_rotation
+from bt_assembly.sim.servo import ArmController
+from bt_assembly.sim.trajectory import CartesianMove, JointMove, minimum_jerk
 
 from conftest import REPO
 

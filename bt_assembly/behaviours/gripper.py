@@ -2,7 +2,7 @@
 
 Grip levels. The gripper is position-controlled: the squeeze comes from how far the command
 closes past contact with the block's faces, per jaw (about 750 N/m times the closure, see
-:class:`bt_assembly.sim.arm.Gripper`). The named levels are those of the scripted task
+:class:`bt_assembly.sim.gripper_device.Gripper`). The named levels are those of the scripted task
 (:mod:`bt_assembly.sim.scripted`):
 
 - ``gentle``: 8.5 mm past contact (about 5-6 N on the load cell): enough to carry a block,

@@ -30,9 +30,11 @@ import numpy as np
 from py_trees.common import Status
 
 from ..behaviour import Behaviour
-from ..sim.arm import CartesianMove, UnreachableTarget, top_down_rotation
+from ..sim.kinematics import UnreachableTarget
 from ..sim.layout import rectangles_gap
+from ..sim.rotations import top_down_rotation
 from ..sim.scripted import BACK_OFF_M, BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M, HOLD_HEIGHT_M
+from ..sim.trajectory import CartesianMove
 from ..sim.world import BLOCKS as BLOCKS_IN_SCENE
 from ..sim.world import HEAVY_KEEP_OUT
 from ..vocabulary.params import Key, Param

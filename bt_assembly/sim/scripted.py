@@ -25,7 +25,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .arm import CartesianMove, top_down_rotation
+from .rotations import top_down_rotation
+from .trajectory import CartesianMove
 from .world import HEAVY_KEEP_OUT, AssemblyWorld
 
 BLOCK_HALF_LENGTH_M = 0.075

@@ -48,12 +48,14 @@ from ..errors import BtAssemblyError, UsageError
 from ..protocols import BlockPose, CameraFrame
 from ..resources import scenes_dir
 from ..vocabulary.params import Param
-from .arm import HOME_Q, TCP_SITE, ArmController, ArmKinematics, Gripper
 from .camera import CameraRig
 from .friction import BodySlipSpeed, FrictionTexture, StaticKineticFriction, pair_index
+from .gripper_device import Gripper
+from .kinematics import HOME_Q, TCP_SITE, ArmKinematics
 from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
+from .servo import ArmController
 
 BLOCKS = ("black", "blue", "red", "green")
 CAMERA_ALIASES = {"wrist": "wrist_cam"}

@@ -28,7 +28,7 @@ One instance (``t = 0`` is the start of the record)
        exactly like the rig's records: ``0 <= t < hold_s`` stable grasp; at ``t = hold_s`` a
        straight-line TCP move of ``slide_distance_m`` along the block's long axis (sign drawn
        per instance), minimum-jerk profile with peak speed ``slide_speed_m_s``
-       (:class:`~bt_assembly.sim.arm.CartesianMove`; duration ``1.875 d / v``); the arm's
+       (:class:`~bt_assembly.sim.trajectory.CartesianMove`; duration ``1.875 d / v``); the arm's
        servos deflect until the pads' static friction breaks, then the pads slide along the
        clamped block; ``tail_s`` of stillness after the move.
 
@@ -82,9 +82,10 @@ from typing import Any
 
 import numpy as np
 
-from bt_assembly.sim.arm import CartesianMove, top_down_rotation
 from bt_assembly.sim.friction import BodySlipSpeed, pair_index
+from bt_assembly.sim.rotations import top_down_rotation
 from bt_assembly.sim.scripted import BLOCK_WIDTH_M, HOLD_HEIGHT_M
+from bt_assembly.sim.trajectory import CartesianMove
 from bt_assembly.sim.world import LOAD_CELL_PERIOD_S, AssemblyWorld
 from bt_assembly.slip_study.datasets import (
     _COMPARED_VERSIONS,

@@ -28,9 +28,9 @@ import mujoco
 import numpy as np
 
 from ..protocols import BlockPose, CameraFrame
-from ..sim.arm import top_down_rotation
 from ..sim.camera import CameraRig
 from ..sim.layout import LayoutConfig, sample_layout
+from ..sim.rotations import top_down_rotation
 from ..sim.world import BLOCKS, HEAVY_KEEP_OUT, AssemblyWorld
 
 BLOCK_SIZE_M = (0.15, 0.04, 0.04)
