@@ -11,7 +11,7 @@ reading under ``lost_fraction`` of the first one; a change between two readings 
 SlipGuard`. ``--history-s`` replays the guard's ``history_s`` (each value given): the
 samples of the last ``history_s`` before its first judged one (from a set's pre-push
 samples, format ``/2``) fill the detector's window without a vote. Slips are found in the
-true speed as the campaign's monitor finds them (:mod:`bt_assembly.campaign`: above 5 mm/s
+true speed as the campaign's monitor finds them (:mod:`bt_assembly.episode`: above 5 mm/s
 for two samples, merged across gaps under 1 s, counted from 5 mm of travel). Per push:
 
 - *caught*: declared during a counted slip or within 1 s after it (or before any slip, within
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from bt_assembly.behaviours.slip_guard import SlipGuard
-from bt_assembly.campaign import CATCH_WINDOW_S, MERGE_GAP_S, MIN_SLIP_MM, SLIP_SPEED_M_S
+from bt_assembly.episode import CATCH_WINDOW_S, MERGE_GAP_S, MIN_SLIP_MM, SLIP_SPEED_M_S
 from bt_assembly.slip.aggregators import CusumAggregator, VoteAggregator
 from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip.neural import LstmDetector

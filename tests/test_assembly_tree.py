@@ -8,7 +8,7 @@ import json
 import pytest
 
 from bt_assembly import load_tree
-from bt_assembly.campaign import run_episode
+from bt_assembly.episode import run_episode
 from bt_assembly.resources import builtin_trees
 
 from conftest import cli

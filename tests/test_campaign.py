@@ -6,14 +6,9 @@ import json
 
 import pytest
 
-from bt_assembly.campaign import (
-    EPISODES_FILE,
-    Campaign,
-    TaskMonitor,
-    run_campaign,
-    summarize,
-    wilson_interval,
-)
+from bt_assembly.campaign import Campaign, run_campaign, summarize, wilson_interval
+from bt_assembly.campaign_records import EPISODES_FILE
+from bt_assembly.episode import TaskMonitor
 from bt_assembly.errors import UsageError
 
 SHORT_TREE = """version: 1

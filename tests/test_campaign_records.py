@@ -30,15 +30,13 @@ import pytest
 
 from bt_assembly import campaign as campaign_module
 from bt_assembly.campaign import (
-    EPISODES_FILE,
-    REJECTED_FILE,
     WORKER_MEMORY_BYTES,
     Campaign,
     local_workers,
-    record_problem,
     run_campaign,
     usable_cores,
 )
+from bt_assembly.campaign_records import EPISODES_FILE, REJECTED_FILE, record_problem
 from bt_assembly.cli import main
 from bt_assembly.errors import UsageError
 from bt_assembly.fault_campaign import run_fault_campaign

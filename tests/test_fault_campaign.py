@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bt_assembly.campaign import EpisodeResult, classify_safety
+from bt_assembly.episode import EpisodeResult, classify_safety
 from bt_assembly.errors import TreeError
 from bt_assembly.fault_campaign import run_fault_campaign
 from bt_assembly.faults.matrix import load_fault_matrix

@@ -3,7 +3,7 @@
 ``bt-assembly eval TREE --faults MATRIX.yaml --episodes N`` runs every scenario of the matrix
 on the same ``N`` seeds (each episode is ``TREE`` with the scenario's faults in its
 ``faults:`` section) and reports, per scenario, how many episodes succeeded, failed safe and
-failed unsafe (:func:`bt_assembly.campaign.classify_safety`). The file (YAML, read with
+failed unsafe (:func:`bt_assembly.episode.classify_safety`). The file (YAML, read with
 ``yaml.safe_load`` semantics, located errors):
 
 .. code-block:: yaml
