@@ -326,7 +326,7 @@ class AssemblyWorld:
     def friction_utilization(self) -> float:
         """How close the load-cell pad is to sliding: its shear over ``mu_static`` times its
         normal force (0: no shear; 1: at the static limit; NaN: no contact). Ground truth for
-        incipient slip (:mod:`bt_assembly.campaign`)."""
+        incipient slip (:mod:`bt_assembly.episode`)."""
         normal = self.gripper.load_cell_n(self.data)
         if not normal > 1e-6 or self.episode is None:
             return math.nan
