@@ -17,7 +17,8 @@ from pathlib import Path
 
 import mujoco
 
-from bt_assembly.sim.scripted import HOLD_HEIGHT_M, Script, run_scripted_assembly
+from bt_assembly.sim.scripted import Script, run_scripted_assembly
+from bt_assembly.sim.task_geometry import HOLD_HEIGHT_M
 from bt_assembly.sim.world import AssemblyWorld
 
 

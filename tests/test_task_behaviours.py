@@ -20,13 +20,7 @@ import pytest
 from py_trees.common import Status
 
 from bt_assembly import hookimpl, load_registry, load_tree, load_tree_text
-from bt_assembly.behaviours.gripper import GRIP_LEVELS, Pick, Regrip, Release
-from bt_assembly.behaviours.motion import (
-    HEAVY_KEEP_OUT,
-    BackOff,
-    Mate,
-    Orient,
-    Push,
+from bt_assembly.behaviours.clearance import (
     _assembly_footprint,
     _gap,
     heavy_face_point,
@@ -34,12 +28,14 @@ from bt_assembly.behaviours.motion import (
     reachable_in_turn,
     turn_steps,
 )
+from bt_assembly.behaviours.gripper import GRIP_LEVELS, Pick, Regrip, Release
+from bt_assembly.behaviours.motion import BackOff, Mate, Orient, Push
 from bt_assembly.behaviours.perception import DetectBlocks
 from bt_assembly.context import RunContext, SimClock
 from bt_assembly.errors import TreeError
 from bt_assembly.protocols import Detection
 from bt_assembly.runner import Runner
-from bt_assembly.sim.world import AssemblyWorld
+from bt_assembly.sim.world import HEAVY_KEEP_OUT, AssemblyWorld
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 PERIOD_S = 0.05

@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import math
 
-from ..sim.scripted import BLOCK_WIDTH_M, HOLD_HEIGHT_M
+from ..sim.task_geometry import BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from ..vocabulary.params import Key, Param
-from .motion import (
+from .task_behaviour import (
     Gripper,
     Move,
     Plan,

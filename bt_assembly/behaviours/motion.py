@@ -1,58 +1,48 @@
 """Arm motion leaves of the assembly task: ``mate``, ``orient``, ``push``, ``back_off``.
 
-Also the machinery that every task leaf (here, in :mod:`.gripper` and in :mod:`.perception`)
-shares: :class:`TaskBehaviour` runs a behaviour's *plan*, a generator that yields one
-:class:`Action` at a time (a Cartesian move, a gripper command, a wait). The plan is written
-like the blocking script of :mod:`bt_assembly.sim.scripted`, but it runs one tick at a time:
-
-- ``initialise`` starts the plan; the first action starts on the same tick;
-- ``update`` returns RUNNING while an action runs, starts the next one as soon as one is done
-  and returns SUCCESS when the plan is exhausted;
-- a failure (out of reach, IK failure on the way, timeout, unmet postcondition) returns
-  FAILURE with the reason in ``feedback_message`` and a ``failure`` event in the run log;
-- ``terminate(INVALID)`` (preemption by a parallel guard or a higher-priority branch) stops
-  the running action cleanly: the arm holds the pose its reference has reached, the gripper
-  holds the opening its ramp has reached, and a ``preempted`` event is recorded.
-
-The runner ticks the tree and then steps the world by one control period, so a behaviour
-sets targets and the physics moves between two of its ticks.
+Each is a :class:`~.task_behaviour.TaskBehaviour` (the engine that runs a plan one action a
+tick, preemptible); the footprints, clearances and reachability they plan with are in
+:mod:`.clearance`, the task's dimensions in :mod:`bt_assembly.sim.task_geometry`.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from py_trees.common import Status
 
-from ..behaviour import Behaviour
-from ..sim.kinematics import UnreachableTarget
-from ..sim.layout import rectangles_gap
-from ..sim.rotations import top_down_rotation
-from ..sim.scripted import BACK_OFF_M, BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M, HOLD_HEIGHT_M
-from ..sim.trajectory import CartesianMove
+from ..sim.task_geometry import (
+    BACK_OFF_M,
+    BLOCK_HALF_LENGTH_M,
+    BLOCK_LENGTH_M,
+    BLOCK_WIDTH_M,
+    HOLD_HEIGHT_M,
+)
 from ..sim.world import BLOCKS as BLOCKS_IN_SCENE
-from ..sim.world import HEAVY_KEEP_OUT
 from ..vocabulary.params import Key, Param
-
-#: Extra simulated time a move may take beyond its planned duration and settling.
-MOVE_TIMEOUT_MARGIN_S = 2.0
-
-#: Block length (m): the blocks are 0.15 x 0.04 x 0.04 m.
-BLOCK_LENGTH_M = 2 * BLOCK_HALF_LENGTH_M
-
-
-class StepFailed(Exception):
-    """A step of a plan cannot go on; the message is the one-line reason shown to users."""
-
-    def __init__(self, reason: str, **data: Any):
-        super().__init__(reason)
-        self.reason = reason
-        self.data = data
+from .clearance import (
+    collisions,
+    heavy_face_point,
+    held_footprint,
+    obstacles,
+    plan_orientation,
+    reachable,
+    turn_steps,
+)
+from .task_behaviour import (
+    Move,
+    Plan,
+    StepFailed,
+    TaskBehaviour,
+    Wait,
+    block_pose_from,
+    nearest_equivalent,
+    tool_yaw,
+    unit_xy,
+)
 
 
 @dataclass(frozen=True)
@@ -78,279 +68,6 @@ class KeyWhen(Key):
         return f"{super().describe()} (when {self.param} is {shown})"
 
 
-# ----------------------------------------------------------------------------- actions
-
-
-class Action:
-    """One step of a plan. ``poll`` returns True once the step is done, or raises StepFailed."""
-
-    label = "action"
-
-    def start(self, node: TaskBehaviour) -> None:
-        """Begin the step (called on the tick the previous step finished)."""
-
-    def poll(self, node: TaskBehaviour) -> bool:
-        """Whether the step is done; raises :class:`StepFailed` when it cannot be done."""
-        return True
-
-    def stop(self, node: TaskBehaviour) -> None:
-        """Stop the step where it is (preemption)."""
-
-
-class Move(Action):
-    """A straight-line TCP move (minimum-jerk), then ``settle_s`` of rest.
-
-    Args:
-        position_m: the TCP target (world frame).
-        yaw_rad: the tool's yaw, pointing straight down; None keeps the current orientation.
-        speed_m_s: peak TCP speed.
-        settle_s: rest after the motion ends, before the step is done.
-        label: what the move does, for messages ("descend onto black").
-        until: ``until(node)``, checked every tick of the motion: once it holds, the arm
-            stops where it is and the step is done (``stopped_early`` tells which way it
-            ended).
-    """
-
-    def __init__(self, position_m: Sequence[float], yaw_rad: float | None = None, *,
-                 speed_m_s: float = 0.1, settle_s: float = 0.2, label: str = "move",
-                 until: Any = None):
-        self.position_m = np.asarray(position_m, dtype=float)
-        self.yaw_rad = yaw_rad
-        self.speed_m_s = speed_m_s
-        self.settle_s = settle_s
-        self.label = label
-        self.until = until
-        self.stopped_early = False
-        self.move: CartesianMove | None = None
-
-    def _where(self) -> str:
-        x, y, z = self.position_m
-        return f"({x:.3f}, {y:.3f}, {z:.3f}) m"
-
-    def start(self, node: TaskBehaviour) -> None:
-        world = node.world
-        rotation = None if self.yaw_rad is None else top_down_rotation(self.yaw_rad)
-        self.move = CartesianMove(world.kinematics, self.position_m, rotation,
-                                  speed_m_s=self.speed_m_s)
-        try:
-            world.arm.start(self.move)
-        except UnreachableTarget:
-            self.move = None
-            raise StepFailed(f"{self.label}: target {self._where()} is out of reach",
-                             target_m=self.position_m.tolist()) from None
-        self.started_s = node.now_s
-        self.deadline_s = (self.started_s + self.move.duration_s + self.settle_s
-                           + MOVE_TIMEOUT_MARGIN_S)
-        self.settled_at_s: float | None = None
-
-    def poll(self, node: TaskBehaviour) -> bool:
-        world = node.world
-        now = node.now_s
-        if self.move.failed:
-            raise StepFailed(f"{self.label}: IK failed on the way to {self._where()}",
-                             target_m=self.position_m.tolist())
-        if world.arm.move is not self.move:
-            raise StepFailed(f"{self.label}: the move was replaced by another one")
-        if world.arm.busy and self.until is not None and self.until(node):
-            world.arm.preempt()
-            self.stopped_early = True
-            return True
-        if world.arm.busy:
-            if now > self.deadline_s:
-                raise StepFailed(f"{self.label}: timeout, the move to {self._where()} did not "
-                                 f"finish in {self.deadline_s - self.started_s:.1f} s")
-            return False
-        if self.settled_at_s is None:
-            self.settled_at_s = now + self.settle_s
-        return now >= self.settled_at_s - 1e-9
-
-    def stop(self, node: TaskBehaviour) -> None:
-        arm = node.world.arm
-        if self.move is not None and arm.move is self.move:
-            arm.preempt()
-
-
-class Gripper(Action):
-    """Command one jaw's opening (m) and wait until the ramp has got there and ``settle_s``
-    has passed since the command."""
-
-    def __init__(self, opening_m: float, *, settle_s: float, label: str):
-        self.opening_m = opening_m
-        self.settle_s = settle_s
-        self.label = label
-
-    def start(self, node: TaskBehaviour) -> None:
-        gripper = node.world.gripper
-        gripper.command_opening_m(self.opening_m)
-        self.target_m = gripper.target_opening_m  # clipped to the jaws' range
-        self.done_at_s = node.now_s + self.settle_s
-
-    def poll(self, node: TaskBehaviour) -> bool:
-        commanded = node.world.gripper.commanded_opening_m
-        at_target = commanded is not None and abs(commanded - self.target_m) < 1e-9
-        return at_target and node.now_s >= self.done_at_s - 1e-9
-
-    def stop(self, node: TaskBehaviour) -> None:
-        gripper = node.world.gripper
-        here = gripper.commanded_opening_m
-        gripper.command_opening_m(here if here is not None else gripper.opening_m(
-            node.world.data))
-
-
-class Wait(Action):
-    """Let ``seconds`` of simulated time pass, or until ``until(node)`` holds, whichever is
-    first when ``until`` is given."""
-
-    def __init__(self, seconds: float, *, until: Any = None, label: str = "wait"):
-        self.seconds = seconds
-        self.until = until
-        self.label = label
-
-    def start(self, node: TaskBehaviour) -> None:
-        self.done_at_s = node.now_s + self.seconds
-
-    def poll(self, node: TaskBehaviour) -> bool:
-        if self.until is not None and self.until(node):
-            return True
-        return node.now_s >= self.done_at_s - 1e-9
-
-
-Plan = Generator[Action, None, None]
-
-
-# ----------------------------------------------------------------------------- base class
-
-
-class TaskBehaviour(Behaviour):
-    """Runs :meth:`plan` one action at a time (see the module docstring). Not a node type."""
-
-    def plan(self) -> Plan:
-        """Yield the actions of one execution; raise :class:`StepFailed` to fail."""
-        yield from ()
-
-    @property
-    def world(self) -> Any:
-        """The scene (:class:`bt_assembly.world_contract.TaskWorld`; under faults, the view
-        :class:`~bt_assembly.faults.injector.FaultyWorld` gives)."""
-        return self.context.world
-
-    @property
-    def now_s(self) -> float:
-        """The simulated time of this tick: the run's clock, which every node and event reads
-        (the world's own ``time_s`` is the physics', kept equal to it by the runner; see
-        :mod:`bt_assembly.world_contract`)."""
-        return self.context.clock.time_s
-
-    def initialise(self) -> None:
-        self._plan: Plan | None = None
-        self._action: Action | None = None
-        self._failed: StepFailed | None = None
-        self.feedback_message = ""
-        if self.context.world is None:
-            self._failed = StepFailed(f"{self.name} needs a simulated world: add 'scene: "
-                                      "assembly' to the tree file")
-            return
-        self._plan = self.plan()
-
-    def update(self) -> Status:
-        if self._failed is not None:
-            return self._fail(self._failed)
-        try:
-            while True:
-                if self._action is None:
-                    self._action = next(self._plan)
-                    self._action.start(self)
-                if not self._action.poll(self):
-                    self.feedback_message = self._action.label
-                    return Status.RUNNING
-                self._action = None
-        except StopIteration:
-            self._action = None
-            self._plan = None
-            return Status.SUCCESS
-        except StepFailed as failure:
-            return self._fail(failure)
-
-    def _fail(self, failure: StepFailed) -> Status:
-        if self._action is not None:
-            self._action.stop(self)
-            self._action = None
-        self._plan = None
-        self._failed = None
-        self.feedback_message = failure.reason
-        self.context.record(self.path, "failure", failure.reason, node_type=type(self).__name__,
-                            **failure.data)
-        return Status.FAILURE
-
-    def terminate(self, new_status: Status) -> None:
-        action = getattr(self, "_action", None)
-        if action is not None:
-            action.stop(self)
-            if new_status == Status.INVALID:
-                self.feedback_message = f"preempted during: {action.label}"
-                self.context.record(self.path, "preempted", f"preempted during: {action.label}",
-                                    action=action.label)
-        self._action = None
-        plan = getattr(self, "_plan", None)
-        if plan is not None:
-            plan.close()
-        self._plan = None
-        self.on_stop(new_status)
-
-    def on_stop(self, new_status: Status) -> None:
-        """Called at the end of every execution (success, failure or preemption)."""
-
-    # -- helpers for plans ---------------------------------------------------------------
-
-    def tcp(self) -> tuple[np.ndarray, float]:
-        """The measured TCP position (m) and the tool's yaw (rad) for a top-down tool."""
-        position, rotation = self.world.tcp_pose()
-        return position, tool_yaw(rotation)
-
-    def reference(self) -> tuple[np.ndarray, np.ndarray]:
-        """The TCP pose the arm controller holds (position (m), rotation): where the next move
-        starts from, free of the servos' tracking error under load."""
-        world = self.world
-        return world.kinematics.forward(world.arm.q_ref)
-
-    def write(self, key: str, value: Any) -> None:
-        self.blackboard.set(key, value, overwrite=True)
-
-    def read(self, key: str, what: str) -> Any:
-        """A blackboard value, or StepFailed naming the key and who should have written it."""
-        if not self.blackboard.exists(key):
-            raise StepFailed(f"blackboard key '{key}' is not set ({what})")
-        return self.blackboard.get(key)
-
-
-def tool_yaw(rotation: np.ndarray) -> float:
-    """The yaw of a top-down tool: its jaw (tool y) axis is ``(-sin yaw, cos yaw, 0)``."""
-    return math.atan2(-rotation[0, 1], rotation[1, 1])
-
-
-def wrap(angle_rad: float) -> float:
-    """An angle wrapped to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
-
-
-def nearest_equivalent(angle_rad: float, reference_rad: float, period_rad: float) -> float:
-    """The angle ``angle_rad + k * period_rad`` closest to ``reference_rad``."""
-    k = round((reference_rad - angle_rad) / period_rad)
-    return angle_rad + k * period_rad
-
-
-def unit_xy(direction: Sequence[float], what: str) -> np.ndarray:
-    """A horizontal unit vector from a 2- or 3-element direction (z is ignored)."""
-    values = [float(v) for v in direction]
-    if len(values) not in (2, 3):
-        raise StepFailed(f"{what} needs 2 or 3 components, got {len(values)}")
-    vector = np.array(values[:2])
-    norm = float(np.linalg.norm(vector))
-    if not math.isfinite(norm) or norm < 1e-9:
-        raise StepFailed(f"{what} {values} has no horizontal component")
-    return vector / norm
-
-
 def _check_direction(params: dict[str, Any], name: str) -> list[str]:
     value = params.get(name)
     if not isinstance(value, list):
@@ -362,20 +79,6 @@ def _check_direction(params: dict[str, Any], name: str) -> list[str]:
     return []
 
 
-def block_pose_from(blocks: Any, color: str) -> dict[str, float]:
-    """The pose of ``color`` from the ``blocks`` blackboard value, or StepFailed."""
-    if not isinstance(blocks, dict) or color not in blocks:
-        seen = ", ".join(sorted(blocks)) if isinstance(blocks, dict) else "none"
-        raise StepFailed(f"no pose for the {color} block on the blackboard (blocks: {seen}); "
-                         "run detect_blocks first", block=color)
-    pose = blocks[color]
-    try:
-        return {k: float(pose[k]) for k in ("x", "y", "z", "yaw")}
-    except (KeyError, TypeError, ValueError):
-        raise StepFailed(f"the blackboard pose of the {color} block is malformed: "
-                         f"{pose!r}"[:160], block=color) from None
-
-
 #: Approach angles tried by mate, off the connector axis (rad): the magnets capture within
 #: 12 degrees, so a skewed approach can pass a block that lies in the square corridor.
 MATE_SKEWS_RAD = (0.0, math.radians(8.0), -math.radians(8.0))
@@ -383,55 +86,6 @@ MATE_SKEWS_RAD = (0.0, math.radians(8.0), -math.radians(8.0))
 #: Largest gap (m) between the faces at which mate lowers the held block, when the square
 #: corridor in front of the target's connector has another block in it.
 MATE_MAX_GAP_M = 0.16
-
-#: Clearance (m) kept between a planned footprint and the other blocks or the heavy object.
-CLEARANCE_M = 0.005
-
-
-def obstacles(blocks: Any, exclude: Sequence[str]) -> list[tuple[float, ...]]:
-    """Footprints (cx, cy, half length, half width, yaw) of the blocks on the blackboard other
-    than ``exclude``, and the heavy object's (the scene's nominal layout)."""
-    out = [HEAVY_KEEP_OUT]
-    if isinstance(blocks, dict):
-        for color, pose in blocks.items():
-            if color in exclude:
-                continue
-            try:
-                out.append((float(pose["x"]), float(pose["y"]), BLOCK_HALF_LENGTH_M,
-                            BLOCK_WIDTH_M / 2, float(pose["yaw"])))
-            except (KeyError, TypeError, ValueError):
-                continue
-    return out
-
-
-def collisions(footprint: tuple[float, ...], others: Sequence[tuple[float, ...]]) -> int:
-    """How many of ``others`` come closer than :data:`CLEARANCE_M` to ``footprint``."""
-    return sum(rectangles_gap(footprint, other) < CLEARANCE_M for other in others)
-
-
-def _held_footprint(face: np.ndarray, outward: np.ndarray, gap_m: float, angle: float
-                    ) -> tuple[float, ...]:
-    center = face + (BLOCK_HALF_LENGTH_M + gap_m) * outward
-    return (center[0], center[1], BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M / 2, angle)
-
-
-def reachable(world: Any, position_m: Sequence[float], yaw_rad: float) -> bool:
-    """Whether the IK finds a top-down pose at ``position_m`` (from the held reference)."""
-    return reachable_in_turn(world, [(position_m, yaw_rad)])
-
-
-def reachable_in_turn(world: Any, poses: Sequence[tuple[Sequence[float], float]]) -> bool:
-    """Whether the arm can go through top-down ``(position_m, yaw_rad)`` poses one after the
-    other: each IK is seeded with the previous solution, as the arm will be when it gets
-    there (a long turn winds the wrist up, and a yaw reachable from the held reference may
-    not be from the pose before it)."""
-    q = world.arm.q_ref
-    for position_m, yaw_rad in poses:
-        result = world.kinematics.solve_ik(position_m, top_down_rotation(yaw_rad), q)
-        if not result.converged:
-            return False
-        q = result.q
-    return True
 
 
 # ----------------------------------------------------------------------------- mate
@@ -514,7 +168,7 @@ class Mate(TaskBehaviour):
                             BLOCK_WIDTH_M / 2, angle)
                 # where to lower the block: the first gap whose footprint is clear
                 descent = next((g for g in np.arange(gap_m, MATE_MAX_GAP_M + 1e-9, 0.02)
-                                if collisions(_held_footprint(face, outward, g, angle),
+                                if collisions(held_footprint(face, outward, g, angle),
                                               others) == 0), None)
                 options.append([descent is None, collisions(corridor, others[:1]) > 0,
                                 collisions(corridor, others[1:]), abs(skew),
@@ -564,17 +218,6 @@ class Mate(TaskBehaviour):
 
 
 # ----------------------------------------------------------------------------- orient
-
-
-def heavy_face_point(direction: np.ndarray) -> np.ndarray:
-    """Where a push along ``direction`` through the heavy object's centre meets its near face
-    (from the scene's nominal layout, :data:`HEAVY_KEEP_OUT`)."""
-    cx, cy, half_x, half_y, yaw = HEAVY_KEEP_OUT
-    c, s = math.cos(yaw), math.sin(yaw)
-    local = np.array([c * direction[0] + s * direction[1], -s * direction[0] + c * direction[1]])
-    reach = min(half_x / abs(local[0]) if abs(local[0]) > 1e-9 else math.inf,
-                half_y / abs(local[1]) if abs(local[1]) > 1e-9 else math.inf)
-    return np.array([cx, cy]) - reach * direction
 
 
 class Orient(TaskBehaviour):
@@ -669,119 +312,6 @@ class Orient(TaskBehaviour):
                 not self.world.latched(held, target):
             raise StepFailed(f"the assembly came apart while turning: {held} and {target} are "
                              "no longer latched", held=held, target=target)
-
-
-def _corners(rect: tuple[float, ...]) -> list[tuple[float, float]]:
-    cx, cy, hl, hw, yaw = rect
-    c, s = math.cos(yaw), math.sin(yaw)
-    return [(cx + a * c - b * s, cy + a * s + b * c)
-            for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
-
-
-def _gap(a: tuple[float, ...], b: tuple[float, ...]) -> float:
-    """:func:`bt_assembly.sim.layout.rectangles_gap` in plain Python (it runs thousands of
-    times per plan)."""
-    ca, cb = _corners(a), _corners(b)
-    best = -math.inf
-    for yaw in (a[4], b[4]):
-        for ux, uy in ((math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))):
-            pa = [x * ux + y * uy for x, y in ca]
-            pb = [x * ux + y * uy for x, y in cb]
-            best = max(best, min(pb) - max(pa), min(pa) - max(pb))
-    return best
-
-
-#: Clearance (m) orient keeps from the other blocks: more than the magnets' 12 mm capture
-#: distance, so the assembly's free end cannot latch onto a block it passes.
-ORIENT_CLEARANCE_M = 0.015
-
-
-def _hits(footprints: list[tuple[float, ...]], others: Sequence[tuple[float, ...]]
-          ) -> tuple[int, int]:
-    """(footprints hitting the heavy object (``others[0]``), hits on the other blocks)."""
-    heavy = blocks = 0
-    for footprint in footprints:
-        heavy += _gap(footprint, others[0]) < CLEARANCE_M
-        blocks += sum(_gap(footprint, other) < ORIENT_CLEARANCE_M for other in others[1:])
-    return heavy, blocks
-
-
-def _assembly_footprint(xy: np.ndarray, angle: float, lead_m: float) -> tuple[float, ...]:
-    """The assembly's footprint with the TCP at ``xy`` pointing along ``angle``: from the held
-    block's rear end (half a block behind the TCP) to ``lead_m`` ahead."""
-    half = (lead_m + BLOCK_HALF_LENGTH_M) / 2
-    offset = half - BLOCK_HALF_LENGTH_M
-    return (xy[0] + offset * math.cos(angle), xy[1] + offset * math.sin(angle), half,
-            BLOCK_WIDTH_M / 2, angle)
-
-
-def _line(a: np.ndarray, b: np.ndarray, angle: float, lead_m: float) -> list[tuple[float, ...]]:
-    count = max(2, math.ceil(float(np.linalg.norm(b - a)) / 0.02) + 1)
-    return [_assembly_footprint(a + t * (b - a), angle, lead_m)
-            for t in np.linspace(0.0, 1.0, count)]
-
-
-def turn_steps(turn_rad: float, step_rad: float) -> list[float]:
-    """The yaw offsets (rad) after each move of a turn by ``turn_rad`` in moves of at most
-    ``step_rad``; the last one is ``turn_rad``."""
-    steps = max(1, math.ceil(abs(turn_rad) / step_rad - 1e-9))
-    return [turn_rad * (i + 1) / steps for i in range(steps)]
-
-
-#: Where orient may turn the assembly: a grid over the block area (m).
-TURN_SPOTS_X_M = np.arange(0.30, 0.6001, 0.04)
-TURN_SPOTS_Y_M = np.arange(-0.20, 0.1201, 0.04)
-
-
-def plan_orientation(world: Any, here: np.ndarray, axis_rad: float, direction: np.ndarray,
-                     lead_m: float, yaw: float, height_m: float,
-                     others: Sequence[tuple[float, ...]], lineup: np.ndarray | None,
-                     step_rad: float = math.radians(15.0)
-                     ) -> tuple[np.ndarray, float, list[np.ndarray]] | None:
-    """Where to turn the assembly, by how much (rad, signed) and the waypoints to the line-up.
-
-    Candidates: turning where the assembly is, or at a spot of a grid over the block area
-    (reached by a straight move), either way round; then, with ``lineup``, moving back
-    along ``direction`` (or sideways first) so that the leading end never crosses the line-up
-    line in front of the heavy object. Every candidate's swept footprint is checked against
-    the heavy object and the other blocks; the best is the one that keeps clear of the heavy
-    object, hits the fewest blocks and travels least, and is reachable: at the spot, after
-    each of the turn's moves of at most ``step_rad`` (the wrist's joint limits can make an
-    intermediate yaw unreachable where both ends are not) and at each waypoint.
-    """
-    final = math.atan2(direction[1], direction[0])
-    short = wrap(final - axis_rad)
-    turns = [short] if abs(short) < 1e-6 else [short, short - math.copysign(2 * math.pi, short)]
-    spots = [here] + [np.array([x, y]) for x in TURN_SPOTS_X_M for y in TURN_SPOTS_Y_M]
-    candidates = []
-    for spot in spots:
-        to_spot = _hits(_line(here, spot, axis_rad, lead_m), others)
-        waypoints: list[np.ndarray] = []
-        to_lineup = (0, 0)
-        if lineup is not None:
-            along = float(np.dot(spot - lineup, direction))
-            corner = spot - along * direction if along > 0 else lineup + along * direction
-            waypoints = [corner, lineup]
-            path = _line(spot, corner, final, lead_m) + _line(corner, lineup, final, lead_m)
-            to_lineup = _hits(path, others)
-        legs = [spot, *waypoints]
-        travel = float(np.linalg.norm(spot - here)) + sum(
-            float(np.linalg.norm(legs[i + 1] - legs[i])) for i in range(len(waypoints)))
-        for turn in turns:
-            samples = np.linspace(0.0, turn, max(2, math.ceil(abs(turn) / 0.1) + 1))
-            turning = _hits([_assembly_footprint(spot, axis_rad + t, lead_m) for t in samples],
-                            others)
-            heavy = to_spot[0] + turning[0] + to_lineup[0]
-            hits = to_spot[1] + turning[1] + to_lineup[1]
-            candidates.append(((heavy > 0, hits, travel + 0.05 * abs(turn)), spot, turn,
-                               [w for w in waypoints if float(np.linalg.norm(w - spot)) > 1e-4]))
-    candidates.sort(key=lambda c: c[0])
-    for _, spot, turn, waypoints in candidates[:20]:
-        poses = [(spot, yaw), *((spot, yaw + step) for step in turn_steps(turn, step_rad)),
-                 *((w, yaw + turn) for w in waypoints)]
-        if reachable_in_turn(world, [((xy[0], xy[1], height_m), y) for xy, y in poses]):
-            return spot, turn, waypoints
-    return None
 
 
 # ----------------------------------------------------------------------------- push

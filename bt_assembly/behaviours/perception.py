@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..vocabulary.params import Key, Param
-from .motion import Move, Plan, StepFailed, TaskBehaviour, Wait
+from .task_behaviour import Move, Plan, StepFailed, TaskBehaviour, Wait
 
 #: The wrist camera sees the whole block area from here (TCP, world frame, tool pointing down
 #: at yaw 0): over 40 seeded layouts every block corner lies at least 56 px inside the

@@ -12,7 +12,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .scripted import BLOCK_WIDTH_M, HOLD_HEIGHT_M, Script
+from .scripted import Script
+from .task_geometry import BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from .world import AssemblyWorld
 
 DEFAULT_CLOSURES_MM = (0.0, 2.0, 4.0, 6.0, 8.5, 10.0, 12.0, 15.0, 18.0, 20.0)

@@ -14,7 +14,8 @@ The sequence (the paper's section II, with the corrective action of section IV):
 5. release, back off 8 cm opposite the push, regrip with the *firm* grip, push again: the
    heavy object moves.
 
-Ground truth is used for the block poses (the vision stage is a separate plugin).
+Ground truth is used for the block poses (the vision stage is a separate plugin); the task's
+dimensions come from :mod:`.task_geometry`.
 """
 
 from __future__ import annotations
@@ -26,13 +27,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .rotations import top_down_rotation
+from .task_geometry import BACK_OFF_M, BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from .trajectory import CartesianMove
 from .world import HEAVY_KEEP_OUT, AssemblyWorld
-
-BLOCK_HALF_LENGTH_M = 0.075
-BLOCK_WIDTH_M = 0.04
-HOLD_HEIGHT_M = 0.022  # TCP height while the held block slides just above the table
-BACK_OFF_M = 0.08  # the paper's corrective back-off
 
 
 class ScriptError(RuntimeError):

@@ -84,7 +84,7 @@ import numpy as np
 
 from bt_assembly.sim.friction import BodySlipSpeed, pair_index
 from bt_assembly.sim.rotations import top_down_rotation
-from bt_assembly.sim.scripted import BLOCK_WIDTH_M, HOLD_HEIGHT_M
+from bt_assembly.sim.task_geometry import BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from bt_assembly.sim.trajectory import CartesianMove
 from bt_assembly.sim.world import LOAD_CELL_PERIOD_S, AssemblyWorld
 from bt_assembly.slip_study.datasets import (
