@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..sim.layout import rectangles_gap
-from ..sim.rotations import top_down_rotation
+from ..sim.rotations import top_down_rotation, wrap_angle
 from ..sim.task_geometry import BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M
 from ..sim.world import HEAVY_KEEP_OUT
 
@@ -84,11 +84,6 @@ def heavy_face_point(direction: np.ndarray) -> np.ndarray:
     reach = min(half_x / abs(local[0]) if abs(local[0]) > 1e-9 else math.inf,
                 half_y / abs(local[1]) if abs(local[1]) > 1e-9 else math.inf)
     return np.array([cx, cy]) - reach * direction
-
-
-def wrap(angle_rad: float) -> float:
-    """An angle wrapped to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 def _corners(rect: tuple[float, ...]) -> list[tuple[float, float]]:
@@ -170,7 +165,7 @@ def plan_orientation(world: Any, here: np.ndarray, axis_rad: float, direction: n
     intermediate yaw unreachable where both ends are not) and at each waypoint.
     """
     final = math.atan2(direction[1], direction[0])
-    short = wrap(final - axis_rad)
+    short = wrap_angle(final - axis_rad)
     turns = [short] if abs(short) < 1e-6 else [short, short - math.copysign(2 * math.pi, short)]
     spots = [here] + [np.array([x, y]) for x in TURN_SPOTS_X_M for y in TURN_SPOTS_Y_M]
     candidates = []

@@ -18,6 +18,11 @@ import mujoco
 import numpy as np
 
 
+def wrap_angle(angle_rad: float) -> float:
+    """An angle wrapped to [-pi, pi)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
 def rot_z(angle_rad: float) -> np.ndarray:
     """Rotation matrix about z by ``angle_rad``."""
     c, s = math.cos(angle_rad), math.sin(angle_rad)

@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .rotations import top_down_rotation
+from .rotations import top_down_rotation, wrap_angle
 from .task_geometry import BACK_OFF_M, BLOCK_HALF_LENGTH_M, BLOCK_WIDTH_M, HOLD_HEIGHT_M
 from .trajectory import CartesianMove
 from .world import HEAVY_KEEP_OUT, AssemblyWorld
@@ -62,10 +62,6 @@ class ScriptedResult:
 
     def to_dict(self) -> dict[str, float | bool]:
         return asdict(self)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 class Script:
@@ -173,7 +169,7 @@ def run_scripted_assembly(seed: int = 1, *, gentle_closure_m: float = 0.0085,
     black_xy = np.array(world.block_pose("black").position_m[:2])
     blue_xy = np.array(world.block_pose("blue").position_m[:2])
     direction = blue_xy - black_xy
-    turn = _wrap(math.pi / 2 - math.atan2(direction[1], direction[0]))
+    turn = wrap_angle(math.pi / 2 - math.atan2(direction[1], direction[0]))
     tcp, _ = world.tcp_pose()
     steps = max(1, math.ceil(abs(turn) / math.radians(15)))
     for _ in range(steps):

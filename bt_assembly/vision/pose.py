@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..protocols import BlockPose, CameraFrame, OrientedBox
+from ..sim.task_geometry import BLOCK_LENGTH_M
 
-BLOCK_LENGTH_M = 0.15
 BLOCK_HEIGHT_M = 0.04
 TABLE_Z_M = 0.0  # the table top, world frame
 FALLBACK_CONFIDENCE = 0.3
