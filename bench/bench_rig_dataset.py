@@ -18,11 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from bt_assembly.slip_study.datasets import (
-    MANIFEST_NAME,
-    generate_rig_dataset,
-    load_rig_dataset,
-)
+from bt_assembly.slip_study.datasets import generate_rig_dataset, load_rig_dataset
+from bt_assembly.slip_study.shard_format import MANIFEST_NAME
 from bt_assembly.workers import MP_START_METHOD, ProgressBar
 
 

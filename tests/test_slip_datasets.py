@@ -19,7 +19,6 @@ from bt_assembly.sim.rig import RigCase, simulate_rig_case
 from bt_assembly.slip_study.datasets import (
     ARRAYS,
     FORMAT,
-    MANIFEST_NAME,
     RigDatasetError,
     RigDatasetMismatchError,
     generate_rig_dataset,
@@ -27,6 +26,7 @@ from bt_assembly.slip_study.datasets import (
     randomized_case,
     rig_grid,
 )
+from bt_assembly.slip_study.shard_format import MANIFEST_NAME
 from bt_assembly.workers import MP_START_METHOD, ProgressBar
 
 SEED = 7

@@ -17,7 +17,7 @@ from bt_assembly.errors import UsageError
 from bt_assembly.sim.friction import pair_index
 from bt_assembly.sim.rig import RigCase
 from bt_assembly.sim.world import AssemblyWorld
-from bt_assembly.slip_study.datasets import MANIFEST_NAME, RigDatasetError
+from bt_assembly.slip_study.datasets import RigDatasetError
 from bt_assembly.slip_study.experimental import (
     ARRAYS,
     EXPERIMENTAL_RANGES,
@@ -31,6 +31,7 @@ from bt_assembly.slip_study.experimental import (
     load_experimental_dataset,
     simulate_experimental_instance,
 )
+from bt_assembly.slip_study.shard_format import MANIFEST_NAME
 
 SEED = 3
 TINY = dict(instances=4, hold_s=0.4, slide_distance_m=0.012, slide_speed_m_s=0.025,

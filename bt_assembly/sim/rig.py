@@ -63,6 +63,7 @@ import numpy as np
 
 from bt_assembly.sim.friction import FrictionTexture, StaticKineticFriction
 from bt_assembly.sim.load_cell import LoadCell, LoadCellConfig
+from bt_assembly.sim.recording import Recording
 
 #: Lever length (hinge axis to pad center, along x) in the scene, in m.
 LEVER_LENGTH_M = 0.08
@@ -434,15 +435,8 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
     per_sample = round(1.0 / case.load_cell.sample_rate_hz / dt)
     n_steps = round(duration_s / dt)
     n_raw = (n_steps + per_sample - 1) // per_sample
-    t_raw = np.empty(n_raw)
-    normal = np.empty(n_raw)
-    tangential = np.empty(n_raw)
-    drive_force = np.empty(n_raw)
-    raw = np.empty(n_raw)
-    t20: list[float] = []
-    out20: list[float] = []
-    disp20: list[float] = []
-    speed20: list[float] = []
+    record = Recording(n_raw, ("t", "normal", "tangential", "drive", "raw"),
+                       ("t", "out", "disp", "speed"))
     force6 = np.zeros(6)
 
     v, tau, hold = case.slide_speed_m_s, case.drive_tau_s, case.hold_s
@@ -465,17 +459,12 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
                     ft = math.hypot(force6[1], force6[2])
             if not math.isfinite(fn) or not math.isfinite(ft):
                 raise RuntimeError(f"rig physics diverged at t = {t_s:.3f} s ({case})")
-            t_raw[j] = t_s
-            normal[j] = fn
-            tangential[j] = ft
-            drive_force[j] = data.actuator_force[drive]
-            raw[j] = cell.sample(fn, t_s)
+            record.sample(j, t=t_s, normal=fn, tangential=ft,
+                          drive=data.actuator_force[drive], raw=cell.sample(fn, t_s))
             if cell.new_output:
-                t20.append(cell.output_t_s)
-                out20.append(cell.output_n)
-                disp20.append((qpos[block_q] - x_block0)
-                              - (geom_xpos[pad_geom, 0] - x_pad0))
-                speed20.append(speed(model, data))
+                record.emit(t=cell.output_t_s, out=cell.output_n,
+                            disp=(qpos[block_q] - x_block0) - (geom_xpos[pad_geom, 0] - x_pad0),
+                            speed=speed(model, data))
             j += 1
         if drift:
             ctrl[press] = press_torque * (1.0 + drift * i * dt)
@@ -492,12 +481,13 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
         raise RuntimeError(f"rig physics diverged ({case})")
     onset_s = friction.slip_onsets_s[0] if friction.events else math.nan
     after = n_steps - onset_step - 1 if onset_step >= 0 else 0
-    speed_arr = np.asarray(speed20)
+    speed_arr = record.stream("speed")
+    raw = record.raw
     return RigTrace(
-        case=case, seed=seed, t_250hz_s=t_raw, true_normal_250hz_n=normal,
-        true_tangential_250hz_n=tangential, drive_force_250hz_n=drive_force, raw_250hz_n=raw,
-        t_20hz_s=np.asarray(t20), out_20hz_n=np.asarray(out20),
-        rel_disp_20hz_m=np.asarray(disp20), rel_speed_20hz_m_s=speed_arr,
+        case=case, seed=seed, t_250hz_s=raw["t"], true_normal_250hz_n=raw["normal"],
+        true_tangential_250hz_n=raw["tangential"], drive_force_250hz_n=raw["drive"],
+        raw_250hz_n=raw["raw"], t_20hz_s=record.stream("t"), out_20hz_n=record.stream("out"),
+        rel_disp_20hz_m=record.stream("disp"), rel_speed_20hz_m_s=speed_arr,
         slip_20hz=speed_arr > case.slip_speed_m_s, slip_onset_s=onset_s,
         events=list(friction.events),
         contact_loss_fraction=steps_lost / after if after > 0 else 0.0,
