@@ -10,6 +10,7 @@ paper's real data (README, "Slip detection"; the design notes are not shipped): 
 the reported simulation models on it, so that their scores on it measure the gap to another
 setup. :func:`load_experimental_dataset` reads it back with the rig dataset's field names for
 the 20 Hz traces, so training and evaluation code takes either set.
+
 One instance: :mod:`.experimental_instance` (the world set-up, the approach, the aligned
 record and its ground truth, the randomization of its parameters).
 
@@ -19,7 +20,7 @@ Grip levels
     one shard per level by default.
 
 Folder layout (format ``"bt-assembly-xarm/1"``): the sharded-dataset layout
-(:mod:`bt_assembly.slip_study.sharded`), as the rig dataset's: ``manifest.json`` (format,
+(:mod:`bt_assembly.slip_study.shard_format`), as the rig dataset's: ``manifest.json`` (format,
 seed, generator parameters, versions, fingerprint, per-shard case ids and SHA-256,
 per-instance parameters as columns, the ranges used and the rig's, :data:`ARRAYS`), and
 ``shard_00000.npz`` ... written atomically, no object arrays
