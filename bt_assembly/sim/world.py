@@ -31,6 +31,10 @@ Fingertip sensing (why slip shows in the normal force, as on the slip rig):
     - a block's faces have a friction texture (``pad_texture_amplitude``): while a pad slides
       along a face, the kinetic friction follows ``mu_k (1 + a p(x))`` at the pad's spot, and
       through the coupling so does the reading. A stuck pad sits on one spot and shows none.
+
+Size: the scene's assembly (model, per-episode randomization, the per-step work MuJoCo does not
+do: servo, friction switch, magnets, load cell) and its side of the world contract in one
+class; each device and contact model lives in its own module beside it.
 """
 
 from __future__ import annotations

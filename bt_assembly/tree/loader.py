@@ -32,6 +32,11 @@ unless the user sets :data:`INCLUDE_ANYWHERE_ENV` (or passes ``include_anywhere=
 cannot make bt-assembly read, and quote in its messages, any file its user can read. A
 file that is not a tree document (not a YAML mapping with at least one of
 :data:`TOP_LEVEL_KEYS`) is reported as such without quoting any of its keys or lines.
+
+Size: one pass over the tree language (top-level sections, nodes, subtrees, includes,
+references, the blackboard keys they read and write), kept in one ``_Loader`` because every
+check reports into the same list of diagnostics with the same source locations; the reading
+of YAML with locations is :mod:`.yaml_source`, the result's types :mod:`.spec`.
 """
 
 from __future__ import annotations
