@@ -167,7 +167,8 @@ def test_forest_weights_out_of_range_are_refused(tmp_path):
         (mutated("node_offsets", lambda a: a[:1]), "node_offsets must hold"),
         (forest_file(tmp_path, threshold=float("nan")), "not a safe bt-assembly"),
         (forest_file(tmp_path, threshold=0.0), "threshold must be in (0, 1)"),
-        (forest_file(tmp_path, max_depth=10 ** 400), "max_depth must be in [1, 128]"),
+        (forest_file(tmp_path, max_depth=10 ** 400), "an integer of more than 18 digits"),
+        (forest_file(tmp_path, max_depth=129), "max_depth must be in [1, 128]"),
         (forest_file(tmp_path, seed="x"), "seed must be an integer"),
     ]
     for path, match in cases:
@@ -367,6 +368,24 @@ def test_a_file_that_is_not_weights_is_a_one_line_error(tmp_path, name):
     for other, (_, shipped) in KINDS.items():  # every other detector's shipped weights
         if KINDS[other][0] is not cls and not {name, other} <= {"lstm", "rnn", "cnn"}:
             refused(cls, shipped)
+
+
+@pytest.mark.parametrize(("name", "key"), [("svm", "coef"), ("heuristic", "threshold_n_s")])
+@pytest.mark.parametrize(("number", "problem"), [("1" + "0" * 400, "more than 18 digits"),
+                                                  ("1e400", "is not a finite number")])
+def test_a_number_json_reads_but_a_float_cannot_hold_is_refused(tmp_path, name, key, number,
+                                                                 problem):
+    """The 10,000-input fuzz found a 401-digit integer in an SVM's ``coef``: JSON reads it,
+    ``float()`` overflows (an OverflowError traceback); ``1e400`` reads as infinity."""
+    cls, shipped = KINDS[name]
+    payload = json.loads(shipped.read_text(encoding="utf-8"))
+    if isinstance(payload[key], list):
+        payload[key][0] = "NUMBER"
+    else:
+        payload[key] = "NUMBER"
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(payload).replace('"NUMBER"', number), encoding="utf-8")
+    refused(cls, path, problem)
 
 
 def test_the_shipped_weights_still_load_and_give_probabilities():

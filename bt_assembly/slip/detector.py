@@ -132,16 +132,36 @@ def _refuse_constant(name: str) -> float:
     raise ValueError(f"{name} is not a number a weights file may hold")
 
 
+#: The most digits an integer in a JSON weights file may have: far beyond any size or count a
+#: detector declares, and every learned number is bounded by :data:`MAX_WEIGHT_MAGNITUDE`.
+MAX_INTEGER_DIGITS = 18
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_INTEGER_DIGITS:
+        raise ValueError(f"an integer of more than {MAX_INTEGER_DIGITS} digits")
+    return int(text)
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e400 reads as infinity
+        raise ValueError(f"{text[:20]} is not a finite number")
+    return value
+
+
 def parse_json(raw: bytes | str) -> Any:
     """JSON text as Python values, strictly: ``NaN`` and ``Infinity`` are refused.
 
     Raises:
-        ValueError: not UTF-8 JSON, nested too deeply, an integer of too many digits, or a
-            non-finite constant.
+        ValueError: not UTF-8 JSON, nested too deeply, an integer of more than
+            :data:`MAX_INTEGER_DIGITS` digits, or a number that is not finite (``NaN``,
+            ``Infinity``, ``1e400``).
     """
     try:
         text = raw.decode("utf-8") if isinstance(raw, bytes) else raw
-        return json.loads(text, parse_constant=_refuse_constant)
+        return json.loads(text, parse_constant=_refuse_constant, parse_int=_bounded_int,
+                          parse_float=_finite_float)
     except RecursionError:
         raise ValueError("JSON nested too deeply") from None
     except UnicodeDecodeError:
@@ -377,9 +397,11 @@ def json_weights(raw: bytes, path: str | Path, expected_format: str) -> dict[str
     """
     try:
         payload = parse_json(raw)
-    except ValueError:
+    except ValueError as error:
+        reason = (str(error).splitlines() or [type(error).__name__])[0][:80]
         raise WeightsError(f"{path}: not a bt-assembly weights file (expected JSON of format "
-                           f"{expected_format}; pickles and other formats are refused)") from None
+                           f"{expected_format}; pickles and other formats are refused: "
+                           f"{reason})") from None
     if not isinstance(payload, dict) or payload.get("format") != expected_format:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         raise WeightsError(f"{path}: weights of format {_shown(found)}, expected "
