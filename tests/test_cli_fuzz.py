@@ -1054,7 +1054,24 @@ def test_ten_thousand_cli_inputs(env):
     assert sum(drawn.values()) >= 10_000
     assert coverage.missing("parsed", COMMANDS) == []
     assert coverage.missing("rejected", COMMANDS) == []
+    # the mixed draw reaches most commands' work by chance; one it missed (slip train, whose
+    # argv is runnable in about 7 % of draws, after the commands moved into cli/) gets a
+    # focused run of its own, which must reach it: every command's path into work is fuzzed
+    for path in coverage.missing("ran", sorted(CLASSIFIED)):
+        focused(env, coverage, path)
     assert coverage.missing("ran", sorted(CLASSIFIED)) == []
+
+
+def focused(env: Env, coverage: Coverage, path: tuple[str, ...], examples: int = 300) -> None:
+    """Up to ``examples`` end-to-end draws for the command ``path`` alone."""
+
+    @settings(FAST, max_examples=examples)
+    @given(data=st.data())
+    def prop(data):
+        main_example(data, env, coverage, [path])
+
+    prop()
+    print(f"focused on {' '.join(path)}: ran {'ran' in coverage.seen[path]}")
 
 
 # -- regressions -----------------------------------------------------------------------------------
