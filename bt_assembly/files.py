@@ -15,9 +15,13 @@ user can see why a file was refused.
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 import stat
+import zipfile
 from pathlib import Path
+from typing import Any
 
 from .errors import UsageError, one_line
 
@@ -163,3 +167,92 @@ def read_text_bounded(path: str | Path, limit: int, what: str = "file") -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError:
         raise FileRefused(path, "not UTF-8 text", what) from None
+
+
+#: The most digits an integer in a JSON file bt-assembly reads may have: far beyond any size,
+#: count or seed a weights or metadata file holds (JSON reads a 4,000-digit integer that no
+#: float can hold).
+MAX_JSON_INTEGER_DIGITS = 18
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number a weights file may hold")
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_JSON_INTEGER_DIGITS:
+        raise ValueError(f"an integer of more than {MAX_JSON_INTEGER_DIGITS} digits")
+    return int(text)
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e400 reads as infinity
+        raise ValueError(f"{text[:20]} is not a finite number")
+    return value
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    result: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in result:
+            raise ValueError(f"duplicate key {json.dumps(key)[:40]}")
+        result[key] = value
+    return result
+
+
+def parse_strict_json(raw: bytes | str, *, unique_keys: bool = False) -> Any:
+    """JSON text as Python values, strictly: ``NaN``, ``Infinity``, numbers past the float
+    range (``1e400``) and integers of more than :data:`MAX_JSON_INTEGER_DIGITS` digits are
+    refused, and with ``unique_keys`` a key repeated in an object.
+
+    Raises:
+        ValueError: not UTF-8 JSON, nested too deeply, or one of the above.
+    """
+    try:
+        text = raw.decode("utf-8") if isinstance(raw, bytes) else raw
+        return json.loads(text, parse_constant=_refuse_constant, parse_int=_bounded_int,
+                          parse_float=_finite_float,
+                          object_pairs_hook=_unique_keys if unique_keys else None)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply") from None
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+
+
+def check_zip_archive(data: bytes, limit: int, *, max_members: int,
+                      max_directory_bytes: int) -> None:
+    """Check a zip archive (a torch weights file, an .npz) before any reader parses it: its
+    central directory at most ``max_directory_bytes`` and ``max_members`` entries (read from the
+    end record, before :mod:`zipfile` parses the directory), and its members' declared
+    (uncompressed) sizes at most ``limit`` bytes together, so neither a huge directory nor a
+    compression bomb can exhaust memory. Readers decompress no more than a member's declared
+    size.
+
+    Raises:
+        ValueError: not a zip archive, or beyond one of the limits.
+    """
+    end = data.rfind(b"PK\x05\x06", max(0, len(data) - 22 - 65535))
+    if end < 0 or len(data) < end + 22:
+        raise ValueError("not a zip archive (no end record)")
+    entries = int.from_bytes(data[end + 10:end + 12], "little")
+    directory = int.from_bytes(data[end + 12:end + 16], "little")
+    locator = end - 20
+    if locator >= 0 and data[locator:locator + 4] == b"PK\x06\x07":  # zip64: its values rule
+        record = locator - 56
+        if record < 0 or data[record:record + 4] != b"PK\x06\x06":
+            raise ValueError("a zip64 locator without its end record")
+        entries = int.from_bytes(data[record + 32:record + 40], "little")
+        directory = int.from_bytes(data[record + 40:record + 48], "little")
+    if entries > max_members or directory > max_directory_bytes:
+        raise ValueError(f"an archive directory of {entries} entries and {directory} bytes, "
+                         f"beyond the limits of {max_members} and {max_directory_bytes}")
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        members = archive.infolist()
+    if len(members) > max_members:
+        raise ValueError(f"an archive of {len(members)} members, beyond the limit of "
+                         f"{max_members}")
+    declared = sum(member.file_size for member in members)
+    if declared > limit:
+        raise ValueError(f"its entries hold more than {limit} bytes ({declared} bytes "
+                         f"uncompressed, beyond the limit of {limit})")

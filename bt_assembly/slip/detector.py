@@ -27,15 +27,19 @@ from __future__ import annotations
 
 import json
 import math
-import zipfile
-from io import BytesIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import UsageError, one_line
-from ..files import MAX_JSON_WEIGHTS_BYTES, FileRefused, read_bounded
+from ..files import (
+    MAX_JSON_WEIGHTS_BYTES,
+    FileRefused,
+    check_zip_archive,
+    parse_strict_json,
+    read_bounded,
+)
 from ..protocols import StreamingSlipDetector
 from ..vocabulary.params import Param
 from .windows import FEATURE_KINDS, StreamingWindow
@@ -128,44 +132,14 @@ def read_weights_bytes(path: str | Path, limit: int) -> bytes:
         raise WeightsError(f"{path}: cannot read weights: {error.reason}") from None
 
 
-def _refuse_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a number a weights file may hold")
-
-
-#: The most digits an integer in a JSON weights file may have: far beyond any size or count a
-#: detector declares, and every learned number is bounded by :data:`MAX_WEIGHT_MAGNITUDE`.
-MAX_INTEGER_DIGITS = 18
-
-
-def _bounded_int(text: str) -> int:
-    if len(text.lstrip("-")) > MAX_INTEGER_DIGITS:
-        raise ValueError(f"an integer of more than {MAX_INTEGER_DIGITS} digits")
-    return int(text)
-
-
-def _finite_float(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):  # 1e400 reads as infinity
-        raise ValueError(f"{text[:20]} is not a finite number")
-    return value
-
-
 def parse_json(raw: bytes | str) -> Any:
-    """JSON text as Python values, strictly: ``NaN`` and ``Infinity`` are refused.
+    """JSON weights text as Python values, strictly (:func:`bt_assembly.files.parse_strict_json`).
 
     Raises:
-        ValueError: not UTF-8 JSON, nested too deeply, an integer of more than
-            :data:`MAX_INTEGER_DIGITS` digits, or a number that is not finite (``NaN``,
-            ``Infinity``, ``1e400``).
+        ValueError: not UTF-8 JSON, nested too deeply, an integer of too many digits, or a
+            number that is not finite (``NaN``, ``Infinity``, ``1e400``).
     """
-    try:
-        text = raw.decode("utf-8") if isinstance(raw, bytes) else raw
-        return json.loads(text, parse_constant=_refuse_constant, parse_int=_bounded_int,
-                          parse_float=_finite_float)
-    except RecursionError:
-        raise ValueError("JSON nested too deeply") from None
-    except UnicodeDecodeError:
-        raise ValueError("not UTF-8 text") from None
+    return parse_strict_json(raw)
 
 
 def check_integer(value: Any, name: str, low: int, high: int) -> int:
@@ -235,40 +209,16 @@ def check_header(payload: dict[str, Any]) -> tuple[int, float]:
 
 
 def check_archive(data: bytes, limit: int) -> None:
-    """Check a zip archive (a torch weights file, an .npz) before any reader parses it: its
-    central directory at most :data:`MAX_ARCHIVE_DIRECTORY_BYTES` and
-    :data:`MAX_ARCHIVE_MEMBERS` entries, and its members' declared (uncompressed) sizes at most
-    ``limit`` bytes together, so neither a huge directory nor a compression bomb can exhaust
-    memory. Readers decompress no more than a member's declared size.
+    """Check a zip archive (a torch weights file, an .npz) before any reader parses it
+    (:func:`bt_assembly.files.check_zip_archive`): at most :data:`MAX_ARCHIVE_MEMBERS`
+    entries in a directory of at most :data:`MAX_ARCHIVE_DIRECTORY_BYTES`, members of at most
+    ``limit`` bytes uncompressed together.
 
     Raises:
         ValueError: not a zip archive, or beyond one of the limits.
     """
-    end = data.rfind(b"PK\x05\x06", max(0, len(data) - 22 - 65535))
-    if end < 0 or len(data) < end + 22:
-        raise ValueError("not a zip archive (no end record)")
-    entries = int.from_bytes(data[end + 10:end + 12], "little")
-    directory = int.from_bytes(data[end + 12:end + 16], "little")
-    locator = end - 20
-    if locator >= 0 and data[locator:locator + 4] == b"PK\x06\x07":  # zip64: its values rule
-        record = locator - 56
-        if record < 0 or data[record:record + 4] != b"PK\x06\x06":
-            raise ValueError("a zip64 locator without its end record")
-        entries = int.from_bytes(data[record + 32:record + 40], "little")
-        directory = int.from_bytes(data[record + 40:record + 48], "little")
-    if entries > MAX_ARCHIVE_MEMBERS or directory > MAX_ARCHIVE_DIRECTORY_BYTES:
-        raise ValueError(f"an archive directory of {entries} entries and {directory} bytes, "
-                         f"beyond the limits of {MAX_ARCHIVE_MEMBERS} and "
-                         f"{MAX_ARCHIVE_DIRECTORY_BYTES}")
-    with zipfile.ZipFile(BytesIO(data)) as archive:
-        members = archive.infolist()
-    if len(members) > MAX_ARCHIVE_MEMBERS:
-        raise ValueError(f"an archive of {len(members)} members, beyond the limit of "
-                         f"{MAX_ARCHIVE_MEMBERS}")
-    declared = sum(member.file_size for member in members)
-    if declared > limit:
-        raise ValueError(f"archive members of {declared} bytes uncompressed, beyond the limit "
-                         f"of {limit}")
+    check_zip_archive(data, limit, max_members=MAX_ARCHIVE_MEMBERS,
+                      max_directory_bytes=MAX_ARCHIVE_DIRECTORY_BYTES)
 
 
 def error_reason(error: BaseException) -> str:

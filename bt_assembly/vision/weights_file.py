@@ -53,7 +53,9 @@ from ..files import (
     MAX_TENSOR_WEIGHTS_BYTES,
     FileRefused,
     check_regular,
+    check_zip_archive,
     open_bounded,
+    parse_strict_json,
     read_text_bounded,
 )
 
@@ -85,6 +87,8 @@ TUNABLE: dict[str, tuple[type, float, float]] = {
 MAX_WEIGHT = 65504.0
 #: At most this many entries in the tensors zip archive (the shipped file has about 400).
 MAX_ARCHIVE_ENTRIES = 10_000
+#: The largest central directory of a tensors file (a few hundred bytes an entry).
+MAX_ARCHIVE_DIRECTORY_BYTES = MAX_ARCHIVE_ENTRIES * 1024
 #: The dtypes a stored tensor may have: floating point (converted to float32) or int64
 #: (batch-norm counters).
 FLOAT_DTYPES = ("float16", "bfloat16", "float32", "float64")
@@ -272,19 +276,6 @@ def check_metadata(metadata: Any, source: str = "weights") -> dict[str, Any]:
     return metadata
 
 
-def _json_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not JSON")
-
-
-def _json_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    result: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in result:
-            raise ValueError(f"duplicate key {_quoted(key)}")
-        result[key] = value
-    return result
-
-
 def read_metadata(path: str | Path, source: str | None = None) -> dict[str, Any]:
     """The checked metadata of the weights file ``path`` (:func:`check_metadata`).
 
@@ -301,7 +292,7 @@ def read_metadata(path: str | Path, source: str | None = None) -> dict[str, Any]
             raise _refuse(source, f"metadata file '{meta_file.name}' is missing") from None
         raise _refuse(source, f"metadata file '{meta_file.name}': {error.reason}") from None
     try:
-        metadata = json.loads(text, parse_constant=_json_constant, object_pairs_hook=_json_object)
+        metadata = parse_strict_json(text, unique_keys=True)
     except (ValueError, RecursionError) as error:
         reason = (str(error).splitlines() or [type(error).__name__])[0][:120]
         raise _refuse(source, f"unreadable metadata '{meta_file.name}': {reason}") from None
@@ -316,14 +307,10 @@ def _check_archive(data: io.BytesIO, source: str) -> None:
     if not data.getvalue().startswith(b"PK\x03\x04"):
         raise _refuse(source, "corrupted or not a tensors-only file (not a torch zip archive)")
     try:
+        check_zip_archive(data.getvalue(), MAX_TENSOR_WEIGHTS_BYTES,
+                          max_members=MAX_ARCHIVE_ENTRIES,
+                          max_directory_bytes=MAX_ARCHIVE_DIRECTORY_BYTES)
         with zipfile.ZipFile(data) as archive:
-            entries = archive.infolist()
-            if len(entries) > MAX_ARCHIVE_ENTRIES:
-                raise _refuse(source, f"corrupted or not a tensors-only file (more than "
-                              f"{MAX_ARCHIVE_ENTRIES} archive entries)")
-            if sum(entry.file_size for entry in entries) > MAX_TENSOR_WEIGHTS_BYTES:
-                raise _refuse(source, f"corrupted or not a tensors-only file (its entries "
-                              f"hold more than {MAX_TENSOR_WEIGHTS_BYTES} bytes)")
             bad = archive.testzip()  # reads every entry in chunks, checking its CRC
     except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, ValueError, OSError,
             EOFError, RuntimeError, zlib.error) as error:
