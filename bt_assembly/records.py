@@ -53,9 +53,11 @@ def _reason(error: BaseException) -> str:
 
 
 @contextlib.contextmanager
-def _writing(path: str | Path, what: str = "cannot write"):
-    """Turn an OSError or ValueError (a NUL or an unencodable character in the name) while
-    writing ``path`` into an :class:`OutputError` naming it."""
+def writing(path: str | Path, what: str = "cannot write"):
+    """Turn an OSError or ValueError while writing the user's output ``path`` into an
+    :class:`OutputError` naming it: a missing folder, a folder, a name too long, no
+    permission, a NUL or an unencodable character in the name, a format the writer does not
+    know (PIL's unknown file extension)."""
     try:
         yield
     except (OSError, ValueError) as error:
@@ -92,7 +94,7 @@ def atomic_write(path: str | Path, data: bytes | str) -> None:
     payload = data.encode("utf-8") if isinstance(data, str) else data
     temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with _writing(path, "cannot write (the previous file is kept)"):
+        with writing(path, "cannot write (the previous file is kept)"):
             with open(temporary, "wb") as stream:
                 stream.write(payload)
                 stream.flush()
@@ -112,7 +114,7 @@ def append_lines(path: str | Path, lines: Iterable[bytes | str]) -> None:
         OutputError: the file cannot be written.
     """
     data = b"".join((x.encode("utf-8") if isinstance(x, str) else x) + b"\n" for x in lines)
-    with _writing(path), open(path, "ab") as stream:
+    with writing(path), open(path, "ab") as stream:
         stream.write(data)
         stream.flush()
         os.fsync(stream.fileno())
@@ -139,7 +141,7 @@ def check_folder_writable(folder: str | Path) -> Path:
             file cannot be created in it.
     """
     path = Path(folder)
-    with _writing(folder, "cannot write"):
+    with writing(folder, "cannot write"):
         if path.exists() and not path.is_dir():
             raise NotADirectoryError(20, "not a folder")
         path.mkdir(parents=True, exist_ok=True)
@@ -156,7 +158,7 @@ def check_file_writable(file: str | Path) -> None:
         OutputError: it cannot be written (the message says why).
     """
     path = Path(file)
-    with _writing(file, "cannot write"):
+    with writing(file, "cannot write"):
         folder = path.parent
         if not folder.is_dir():
             raise FileNotFoundError(2, f"no folder '{folder}'")
@@ -189,7 +191,7 @@ class FolderLock:
     def __enter__(self) -> FolderLock:
         flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(
             os, "O_NONBLOCK", 0)
-        with _writing(self.path, "cannot create the lock file"):
+        with writing(self.path, "cannot create the lock file"):
             descriptor = os.open(self.path, flags, 0o644)
         try:
             if not stat.S_ISREG(os.fstat(descriptor).st_mode):
@@ -202,7 +204,7 @@ class FolderLock:
                 raise FolderLocked(
                     f"{self.folder}: another campaign is writing in this folder ({who} holds "
                     f"{self.path}); wait for it to end or use another --out") from None
-            with _writing(self.path, "cannot write the lock file"):
+            with writing(self.path, "cannot write the lock file"):
                 os.ftruncate(descriptor, 0)
                 os.pwrite(descriptor, f"{os.getpid()}\n".encode("ascii"), 0)
         except BaseException:

@@ -10,15 +10,14 @@ group it belongs to.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ..errors import BtAssemblyError, TreeError, UsageError, one_line
+from ..errors import BtAssemblyError, TreeError, one_line
 from ..plugins import Registry, load_registry
+from ..records import writing
 
 
 def chosen_registry(args: argparse.Namespace) -> Registry:
@@ -36,30 +35,11 @@ def print_error(error: BtAssemblyError, who: str) -> None:
         print(one_line(f"{who}: {error}"), file=sys.stderr)
 
 
-@contextlib.contextmanager
-def writing(path: str | Path) -> Iterator[None]:
-    """Turn a failure to write the user's output file ``path`` into a UsageError naming it: a
-    missing folder, a folder, a name too long, no permission, a format the writer does not know
-    (ValueError: PIL's unknown file extension, or a NUL in the name)."""
-    try:
-        yield
-    except (OSError, ValueError) as error:
-        reason = error.strerror if isinstance(error, OSError) and error.strerror else error
-        raise UsageError(f"{path}: cannot write: {reason}") from None
-
-
 def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to the user's output file ``path`` (UsageError when it cannot)."""
     with writing(path):
         Path(path).write_text(text, encoding="utf-8")
 
-
-def output_folder(path: str | Path) -> Path:
-    """Create the user's output folder ``path`` before any work starts (UsageError when it
-    cannot be), so a long campaign never fails at its first write."""
-    with writing(path):
-        Path(path).mkdir(parents=True, exist_ok=True)
-    return Path(path)
 
 def display_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true",
