@@ -8,7 +8,7 @@ from typing import Any
 from py_trees.common import Access, Status
 
 from ..behaviour import Behaviour
-from ..protocols import PROBABILITY, aggregator_input, slip_flag
+from ..slip.decision import GuardDecision
 from ..slip.detector import MAX_WINDOW_SIZE
 from ..vocabulary.params import Key, Param
 
@@ -45,6 +45,10 @@ class SlipGuard(Behaviour):
       settled, :data:`~bt_assembly.slip.detector.MAX_WINDOW_SIZE` for a detector that
       declares none), such as weights full of NaN would give;
     - never SUCCESS: run it in a ``parallel`` beside the guarded motion, which ends the guard.
+
+    What it decides from a valid sample (the lost-grasp and force-step checks, the detector and
+    the aggregator) is :class:`bt_assembly.slip.decision.GuardDecision`, which the slip study
+    runs offline to score the same guard.
 
     With ``history_s``, a guard that starts while the grasp has been settled for a while
     (beside a push that follows the pick) is not blind for its first window: it first feeds
@@ -126,21 +130,22 @@ class SlipGuard(Behaviour):
         # set grasp_settled themselves, without pick or regrip, have no settle time
         self.blackboard.register_key(key="grasp_settled_at_s", access=Access.READ)
         self._detector: Any = None
-        self._aggregator: Any = None
+        self._decision: GuardDecision | None = None
         self._settled_ticks = 0
         self._samples = 0
         self._last_sample: tuple[float, float] | None = None
         self._repeats = 0
-        self._reference_n: float | None = None
-        self._previous_n: float | None = None
         self._fed = 0
         self._fill = MAX_WINDOW_SIZE
         self._history_problem: tuple[str, float] | None = None
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
-        self._aggregator = (self.context.services.get("slip_aggregator")
-                            or self.context.default_service("slip_aggregator"))
+        aggregator = (self.context.services.get("slip_aggregator")
+                      or self.context.default_service("slip_aggregator"))
+        self._decision = GuardDecision(self._detector, aggregator,
+                                       lost_fraction=self.param("lost_fraction"),
+                                       step_fraction=self.param("step_fraction"))
         size = getattr(self._detector, "window_size", None)
         self._fill = size if isinstance(size, int) and 1 <= size <= MAX_WINDOW_SIZE \
             else MAX_WINDOW_SIZE
@@ -156,14 +161,11 @@ class SlipGuard(Behaviour):
             self.blackboard.set("slip_guard_active", False)
 
     def _restart(self) -> None:
-        self._detector.reset()
-        self._aggregator.reset()
+        self._decision.reset()
         self._settled_ticks = 0
         self._samples = 0
         self._last_sample = None
         self._repeats = 0
-        self._reference_n = None
-        self._previous_n = None
         self._fed = 0
         self._history_problem = None
 
@@ -280,21 +282,22 @@ class SlipGuard(Behaviour):
             self.feedback_message = "grasp settling"
             self._write(math.nan, False, False, False)
             return Status.RUNNING
-        if self._reference_n is None:
-            self._reference_n = force_n
+        decision = self._decision
+        first, previous = decision.reference_n is None, decision.previous_n
+        cause = decision.check_force(force_n)
+        if first:
             self._fill_from_history(world, t_s)
-        if force_n < self.param("lost_fraction") * self._reference_n:
+        reference = decision.reference_n
+        if cause == "grasp_lost":
             message = (f"grasp lost: the load cell reads {force_n:.2f} N, under "
-                       f"{self.param('lost_fraction'):g} of the {self._reference_n:.2f} N the "
+                       f"{self.param('lost_fraction'):g} of the {reference:.2f} N the "
                        f"guard started with")
             self._write(math.nan, False, True, True)
             return self._declare(message, cause="grasp_lost", force_n=force_n)
-        previous, self._previous_n = self._previous_n, force_n
-        step = self.param("step_fraction") * self._reference_n
-        if step > 0 and previous is not None and abs(force_n - previous) > step:
+        if cause == "force_step":
             message = (f"force step: the load cell went from {previous:.2f} to {force_n:.2f} N "
                        f"in one sample, more than {self.param('step_fraction'):g} of the "
-                       f"{self._reference_n:.2f} N the guard started with")
+                       f"{reference:.2f} N the guard started with")
             self._write(math.nan, False, True, True)
             return self._declare(message, cause="force_step", force_n=force_n)
         if self._history_problem is not None:
@@ -303,9 +306,8 @@ class SlipGuard(Behaviour):
         self._samples += 1
         if problem is not None:
             return self._detector_fault(problem, probability)
-        flag = slip_flag(self._detector, probability)
-        value = probability if aggregator_input(self._aggregator) == PROBABILITY else flag
-        declared = bool(self._aggregator.update(value))
+        declared = decision.aggregate(probability)
+        flag = decision.flag
         self._write(probability, flag, declared, True)
         if declared:
             return self._declare(f"slip declared at p = {probability:.2f} after "

@@ -1,0 +1,107 @@
+"""The slip guard's decision on the 20 Hz stream, apart from the tree: detector, aggregator and
+the guard's two direct checks, in one object that the guard and the slip study both run.
+
+The ``slip_guard`` behaviour (:mod:`bt_assembly.behaviours.slip_guard`) adds what only a tree
+has (the blackboard, settle ticks, sensor and detector faults, the history fill); what it
+decides from a valid sample is :meth:`GuardDecision.update`. Scoring a guard offline
+(:mod:`bt_assembly.slip_study.events`) runs the same object, so a score is the guard's, not an
+approximation of it.
+
+Per sample, in this order (the first that holds declares slip):
+
+1. ``lost``: the reading is under ``lost_fraction`` of the first one fed since :meth:`reset`
+   (the squeeze has gone: a block yanked out of the fingers);
+2. ``step``: the reading differs from the one before by more than ``step_fraction`` of the
+   first one (a breakaway's step, over before a window's vote can follow it);
+3. ``detector``: the detector's output (its flag, or its probability for an aggregator whose
+   ``INPUT`` is ``probability``) makes the aggregator declare slip.
+
+A fraction of 0 switches its check off (the paper's guard has neither).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ..protocols import PROBABILITY, aggregator_input, slip_flag
+
+#: Why :class:`GuardDecision` declared slip (:attr:`GuardDecision.cause`).
+CAUSES = ("grasp_lost", "force_step", "detector")
+
+
+class GuardDecision:
+    """Detector, aggregator and the guard's lost-grasp and force-step checks on one stream.
+
+    Args:
+        detector: a :class:`bt_assembly.protocols.StreamingSlipDetector`.
+        aggregator: a :class:`bt_assembly.protocols.SlipAggregator`.
+        lost_fraction: a reading under this share of the first one fed is a lost grasp (0:
+            never).
+        step_fraction: a change between consecutive readings beyond this share of the first
+            one fed is a slip (0: never).
+
+    Attributes:
+        reference_n: the first reading fed since :meth:`reset` (None before it).
+        probability: the detector's latest output (NaN while its window fills, or when a
+            direct check declared before the detector was fed).
+        flag: whether that output is flagged.
+        cause: why the latest :meth:`update` declared slip (one of :data:`CAUSES`), else None.
+    """
+
+    def __init__(self, detector: Any, aggregator: Any, *, lost_fraction: float = 0.0,
+                 step_fraction: float = 0.0):
+        for name, value in (("lost_fraction", lost_fraction), ("step_fraction", step_fraction)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        self.detector = detector
+        self.aggregator = aggregator
+        self.lost_fraction = float(lost_fraction)
+        self.step_fraction = float(step_fraction)
+        self._feeds_probability = aggregator_input(aggregator) == PROBABILITY
+        self.reference_n: float | None = None
+        self.previous_n: float | None = None
+        self.probability = math.nan
+        self.flag = False
+        self.cause: str | None = None
+
+    def reset(self) -> None:
+        """Forget the stream (a new settled grasp): the detector, the aggregator, the checks."""
+        self.detector.reset()
+        self.aggregator.reset()
+        self.reference_n = None
+        self.previous_n = None
+        self.probability = math.nan
+        self.flag = False
+        self.cause = None
+
+    def check_force(self, force_n: float) -> str | None:
+        """The direct checks on one reading: ``grasp_lost``, ``force_step`` or None.
+
+        The first reading since :meth:`reset` becomes :attr:`reference_n`."""
+        if self.reference_n is None:
+            self.reference_n = force_n
+        if force_n < self.lost_fraction * self.reference_n:
+            return "grasp_lost"
+        previous, self.previous_n = self.previous_n, force_n
+        step = self.step_fraction * self.reference_n
+        if step > 0 and previous is not None and abs(force_n - previous) > step:
+            return "force_step"
+        return None
+
+    def aggregate(self, probability: float) -> bool:
+        """Feed the aggregator one detector output; whether it declares slip."""
+        self.probability = probability
+        self.flag = slip_flag(self.detector, probability)
+        return bool(self.aggregator.update(probability if self._feeds_probability
+                                           else self.flag))
+
+    def update(self, force_n: float) -> bool:
+        """Judge one valid reading: whether slip is declared now (why in :attr:`cause`)."""
+        self.cause = self.check_force(force_n)
+        if self.cause is not None:
+            self.probability, self.flag = math.nan, False
+            return True
+        declared = self.aggregate(float(self.detector.update(force_n)))
+        self.cause = "detector" if declared else None
+        return declared
