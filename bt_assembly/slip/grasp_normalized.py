@@ -1,0 +1,133 @@
+"""Per-grasp normalization: the force in units of the grasp's own quiet second, so that one
+detector reads a 0.5 N grip and a 10 N grip, a quiet load cell and a noisy one, alike.
+
+A detector trained on one gripper learns its scales: its grip, its noise floor, how far a slip
+moves its reading. On another gripper those are different and the detector fails (the slip
+issue's outside measurement: a third of the slips caught). What does not change is the
+relation between a slip and the grasp's own quiet state. :class:`GraspNormalizer` calibrates on
+the first ``calibration`` samples after each :meth:`~GraspNormalizer.reset` (a guard resets at
+every settled grasp, so they are a quiet hold) and maps every later reading ``f`` to
+
+    ``z = (f - f0) / s``,  ``s = max(noise, level_fraction * |f0|, floor_n)``
+
+with ``f0`` the calibration's median, ``noise`` a robust standard deviation of its
+sample-to-sample changes (1.4826 x their median absolute deviation, over sqrt(2): the noise of
+one reading), ``level_fraction`` and ``floor_n`` floors that keep a noise-free simulated load
+cell from dividing by zero and a barely-noisy one from blowing its quantization up to slip
+size. ``scale="level"`` divides by ``max(|f0|, floor_n)`` instead (relative change).
+
+:class:`GraspNormalized` wraps any window detector trained on normalized streams: its
+calibration samples also fill the first window, so it is blind for exactly one window after a
+reset, like the detector alone.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..protocols import StreamingSlipDetector
+
+#: The normalization scales: the grasp's noise (with floors), or its level.
+SCALES = ("noise", "level")
+#: Default calibration length, samples (1 s at 20 Hz: one window).
+CALIBRATION_SAMPLES = 20
+#: Default floors of the scale: a share of the grip level, and an absolute one, N.
+LEVEL_FRACTION = 0.005
+FLOOR_N = 0.003
+
+
+class GraspNormalizer:
+    """The per-grasp scale of a stream (see the module docstring).
+
+    Args:
+        calibration: samples of the quiet grasp that set ``f0`` and ``s`` (>= 3).
+        scale: ``"noise"`` or ``"level"``.
+        level_fraction: floor of the noise scale as a share of ``|f0|``.
+        floor_n: absolute floor of the scale, N (> 0).
+    """
+
+    def __init__(self, calibration: int = CALIBRATION_SAMPLES, scale: str = "noise",
+                 level_fraction: float = LEVEL_FRACTION, floor_n: float = FLOOR_N):
+        if not isinstance(calibration, int) or not 3 <= calibration <= 1000:
+            raise ValueError(f"calibration must be an integer in [3, 1000], got {calibration!r}")
+        if scale not in SCALES:
+            raise ValueError(f"unknown scale {scale!r}; known: {', '.join(SCALES)}")
+        if not (math.isfinite(level_fraction) and level_fraction >= 0):
+            raise ValueError(f"level_fraction must be a finite number >= 0, got "
+                             f"{level_fraction!r}")
+        if not (math.isfinite(floor_n) and floor_n > 0):
+            raise ValueError(f"floor_n must be a finite number > 0, got {floor_n!r}")
+        self.calibration = calibration
+        self.scale = scale
+        self.level_fraction = float(level_fraction)
+        self.floor_n = float(floor_n)
+
+    def fit(self, quiet_n: np.ndarray) -> tuple[float, float]:
+        """``(f0, s)`` of a quiet stretch of readings."""
+        quiet = np.asarray(quiet_n, dtype=float)
+        level = float(np.median(quiet))
+        if self.scale == "level":
+            return level, max(abs(level), self.floor_n)
+        steps = np.diff(quiet)
+        noise = 1.4826 * float(np.median(np.abs(steps - np.median(steps)))) / math.sqrt(2.0)
+        return level, max(noise, self.level_fraction * abs(level), self.floor_n)
+
+    def normalize(self, force_n: np.ndarray) -> np.ndarray:
+        """A whole grasp's stream (from its first settled sample) normalized as the streaming
+        detector does it: NaN for none, calibrated on its first ``calibration`` samples
+        (the whole stream if shorter)."""
+        force = np.asarray(force_n, dtype=float)
+        if force.shape[0] == 0:
+            return force.copy()
+        level, scale = self.fit(force[:self.calibration])
+        return (force - level) / scale
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"calibration": self.calibration, "scale": self.scale,
+                "level_fraction": self.level_fraction, "floor_n": self.floor_n}
+
+
+class GraspNormalized(StreamingSlipDetector):
+    """A window detector fed the grasp-normalized stream (:class:`GraspNormalizer`).
+
+    Args:
+        detector: a streaming window detector trained on normalized streams.
+        normalizer: the normalization it was trained with.
+    """
+
+    def __init__(self, detector: Any, normalizer: GraspNormalizer):
+        self.detector = detector
+        self.normalizer = normalizer
+        self.threshold = float(detector.threshold)
+        self.window_size = max(int(getattr(detector, "window_size", 1)),
+                               normalizer.calibration)
+        self._pending: list[float] = []
+        self._level = 0.0
+        self._scale = 1.0
+        self._calibrated = False
+
+    def reset(self) -> None:
+        """A new grasp: forget the window and the calibration."""
+        self.detector.reset()
+        self._pending = []
+        self._calibrated = False
+
+    def update(self, force_n: float) -> float:
+        """One reading; the inner detector's probability (NaN while calibrating or filling)."""
+        if not math.isfinite(force_n):
+            raise ValueError(f"load-cell sample is not finite: {force_n!r}")
+        if self._calibrated:
+            return float(self.detector.update((force_n - self._level) / self._scale))
+        self._pending.append(float(force_n))
+        if len(self._pending) < self.normalizer.calibration:
+            return math.nan
+        self._level, self._scale = self.normalizer.fit(np.asarray(self._pending))
+        self._calibrated = True
+        probability = math.nan
+        for value in self._pending:
+            probability = float(self.detector.update((value - self._level) / self._scale))
+        self._pending = []
+        return probability

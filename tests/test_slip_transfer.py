@@ -1,0 +1,88 @@
+"""Per-grasp normalization and leave-one-domain-out training on small synthetic domains."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_assembly.slip.detector import WindowDetector
+from bt_assembly.slip.grasp_normalized import GraspNormalized, GraspNormalizer
+from bt_assembly.slip_study.traces import SlipTrace
+from bt_assembly.slip_study.transfer import (
+    GuardConfig,
+    leave_one_domain_out,
+    score_guard,
+    train_guard,
+    window_tags,
+)
+
+
+class _LargestStep(WindowDetector):
+    """p = the window's largest step over 10 (a stand-in window detector)."""
+
+    def predict_proba(self, windows):
+        return np.minimum(1.0, np.abs(np.diff(windows, axis=1)).max(axis=1) / 10.0)
+
+
+def _domain(name, grip_n, noise_n, n_traces=12, seed=0):
+    """Holds of ``grip_n`` with a rippling slip in every other trace."""
+    rng = np.random.default_rng(seed)
+    traces = []
+    for i in range(n_traces):
+        n = 160
+        force = grip_n + noise_n * rng.standard_normal(n)
+        speed = np.zeros(n)
+        if i % 2:
+            onset = int(rng.integers(60, 100))
+            speed[onset:onset + 30] = 0.02
+            force[onset:onset + 30] += 0.08 * grip_n * rng.standard_normal(30)
+        traces.append(SlipTrace(name, i, np.arange(n) / 20.0, force, speed))
+    return traces
+
+
+def test_normalizer_is_scale_free():
+    rng = np.random.default_rng(0)
+    quiet = rng.standard_normal(200)
+    a = GraspNormalizer().normalize(2.0 + 0.01 * quiet)
+    b = GraspNormalizer().normalize(8.0 + 0.04 * quiet)
+    np.testing.assert_allclose(a, b, atol=1e-9)
+    assert GraspNormalizer(scale="level").fit(np.full(20, 4.0)) == (4.0, 4.0)
+    # a noise-free stream divides by the floor, never by zero
+    assert GraspNormalizer().fit(np.full(20, 1.0))[1] == pytest.approx(0.005)
+
+
+def test_streaming_wrapper_equals_batch_normalization():
+    force = 3.0 + 0.02 * np.random.default_rng(1).standard_normal(80)
+    inner = _LargestStep()
+    wrapped = GraspNormalized(_LargestStep(), GraspNormalizer())
+    streamed = [wrapped.update(f) for f in force]
+    assert all(math.isnan(v) for v in streamed[:19])
+    z = GraspNormalizer().normalize(force)
+    batch = [inner.update(v) for v in z]
+    np.testing.assert_allclose(streamed[19:], batch[19:])
+    wrapped.reset()
+    assert math.isnan(wrapped.update(3.0))
+
+
+def test_now_tags():
+    slip = np.zeros(40, dtype=bool)
+    slip[25:30] = True
+    tags = window_tags(slip, "now")
+    assert tags[5] == 0                      # window 5..24: no slip
+    assert tags[6] == -1                     # ends at 25: one slip sample, left out
+    assert tags[7] == 1                      # ends at 26: slipping now, 2 samples
+    assert tags[11] == -1                    # ends at 30: the slip is over
+    assert window_tags(slip, "rel_motion_5")[10] == 1
+
+
+def test_leave_one_domain_out_runs_and_transfers_across_scales():
+    domains = {"small": _domain("small", 1.0, 0.005), "large": _domain("large", 8.0, 0.04, seed=1)}
+    config = GuardConfig("svm_norm", (("svm", "force"),), normalize="noise",
+                         aggregator=("vote", {"window": 5, "threshold": 3}))
+    guard = train_guard(config, {"small": domains["small"]})
+    summary = score_guard(guard, domains["large"]).summary()
+    assert summary["visible_events"] == 6 and summary["declared_pct"] == 100.0
+    table = leave_one_domain_out(config, domains)
+    assert set(table) == {"small", "large"}
+    assert set(table["small"]) == {"held_out", "in_domain"}
+    assert table["large"]["held_out"]["declared"] == summary["declared"]
