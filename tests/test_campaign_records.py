@@ -330,7 +330,7 @@ def test_changed_weights_are_another_campaign(tmp_path):
     out = tmp_path / "campaign"
     run_campaign(Campaign(str(tree), seed=0, episodes=1), out)
     data = json.loads(weights.read_text())
-    weights.write_text(json.dumps({**data, "factor": data["factor"] + 1}))
+    weights.write_text(json.dumps({**data, "stable_gradient_n_s": data["stable_gradient_n_s"] + 1}))
     with pytest.raises(UsageError, match=r"another campaign \(weights files differ\)"):
         run_campaign(Campaign(str(tree), seed=0, episodes=1), out)
 

@@ -112,12 +112,13 @@ def neural_file(tmp_path, name, payload):
 
 
 @pytest.mark.parametrize(("changes", "match"), [
-    ({"threshold_n_s": float("nan")}, "not a bt-assembly weights file"),  # NaN is not JSON
-    ({"threshold_n_s": -6.6}, "threshold_n_s must be in (0"),
-    ({"threshold_n_s": 0.0}, "threshold_n_s must be in (0"),
-    ({"threshold_n_s": 1e300}, "threshold_n_s must be in (0"),
-    ({"threshold_n_s": "186"}, "threshold_n_s must be a number"),
-    ({"factor": -3.0}, "factor must be in (0"),
+    ({"stable_gradient_n_s": float("nan")}, "not a bt-assembly weights file"),  # not JSON
+    ({"stable_gradient_n_s": -6.6}, "stable_gradient_n_s must be in (0"),
+    ({"stable_gradient_n_s": 0.0}, "stable_gradient_n_s must be in (0"),
+    ({"stable_gradient_n_s": 1e300}, "stable_gradient_n_s must be in (0"),
+    ({"stable_gradient_n_s": "186"}, "stable_gradient_n_s must be a number"),
+    ({"factor": -3.0}, "unknown field 'factor'"),  # /2: the factor is the tree's
+    ({"threshold_n_s": 6.6}, "unknown field 'threshold_n_s'"),
     ({"threshold": 1.5}, "threshold must be in (0, 1)"),
     ({"window_size": 20.5}, "window_size must be an integer"),
     ({"window_size": True}, "window_size must be an integer"),
@@ -370,7 +371,8 @@ def test_a_file_that_is_not_weights_is_a_one_line_error(tmp_path, name):
             refused(cls, shipped)
 
 
-@pytest.mark.parametrize(("name", "key"), [("svm", "coef"), ("heuristic", "threshold_n_s")])
+@pytest.mark.parametrize(("name", "key"), [("svm", "coef"),
+                                         ("heuristic", "stable_gradient_n_s")])
 @pytest.mark.parametrize(("number", "problem"), [("1" + "0" * 400, "more than 18 digits"),
                                                   ("1e400", "is not a finite number")])
 def test_a_number_json_reads_but_a_float_cannot_hold_is_refused(tmp_path, name, key, number,
@@ -547,7 +549,7 @@ def test_an_ensemble_that_stays_nan_is_a_fault(broken_registry):
 def test_weights_that_would_blind_the_guard_stop_the_run_before_it_starts(broken_registry,
                                                                           tmp_path):
     """A NaN heuristic threshold used to load, and the task then succeeded unguarded."""
-    path = json_file(tmp_path, "heuristic", threshold_n_s=-6.6)
+    path = json_file(tmp_path, "heuristic", stable_gradient_n_s=-6.6)
     text = f"""
 version: 1
 scene: {{name: scripted_cell, params: {{readings: [2.0]}}}}
@@ -560,7 +562,7 @@ root:
     spec = load_tree_text(text, broken_registry, file="guard.yaml")
     with pytest.raises(PluginError) as caught:
         Runner(spec, broken_registry).run(20)
-    assert "threshold_n_s must be in (0" in str(caught.value)
+    assert "stable_gradient_n_s must be in (0" in str(caught.value)
     assert "\n" not in str(caught.value)
 
 

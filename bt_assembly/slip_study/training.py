@@ -2,7 +2,8 @@
 
 - :func:`windowed` turns the cases of a :class:`~bt_assembly.slip_study.datasets.RigDataset` into
   20-sample windows of the 20 Hz load-cell force and their tags (the paper's rel-motion(10),
-  rel-motion(5) or incipient(2)), remembering each window's case.
+  rel-motion(5) or incipient(2)), remembering each window's case and whether it is near slip
+  (the heuristic calibrates on the windows that are not, :func:`fit_labels`).
 - Two splits: :func:`split_by_case` (the paper's 70/30 by case) and :func:`split_by_condition`
   (held-out friction and force bands: the test cases' conditions were never seen in
   training, because overlapping windows of one case would leak across a random window split).
@@ -25,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
-from ..slip.windows import TAG_MIN_FLAGS, sliding_windows, tag_windows
+from ..slip.windows import TAG_MIN_FLAGS, sliding_windows, tag_windows, window_counts
 from .datasets import RigDataset
 from .labels import REL_SPEED_THRESHOLD_M_S, incipient_labels, relative_motion_labels
 from .metrics import ConfusionMatrix
@@ -41,15 +42,20 @@ class Windowed:
         windows: force windows, shape (n, 20), in N.
         tags: 0/1 slip tags, shape (n,).
         case_index: the dataset row each window comes from, shape (n,).
+        near_slip: 0/1, shape (n,): 1 when a relative-motion slip sample lies in the window
+            or within one window of it (:func:`record_near_slip`); 0 marks the clean no-slip
+            stretches the heuristic calibrates on. None when not computed.
     """
 
     windows: np.ndarray
     tags: np.ndarray
     case_index: np.ndarray
+    near_slip: np.ndarray | None = None
 
     def subset(self, keep: np.ndarray) -> Windowed:
         """The windows selected by ``keep`` (a boolean mask or indices)."""
-        return Windowed(self.windows[keep], self.tags[keep], self.case_index[keep])
+        return Windowed(self.windows[keep], self.tags[keep], self.case_index[keep],
+                        None if self.near_slip is None else self.near_slip[keep])
 
 
 @dataclass(frozen=True)
@@ -138,18 +144,48 @@ def record_tags(dataset: RigDataset, row: int, tagging: str = "rel_motion_10",
     return tag_windows(labels, window, tagging)
 
 
+def record_near_slip(dataset: RigDataset, row: int, window: int = 20) -> np.ndarray:
+    """Whether each of one row's windows (as :func:`windowed`) is near slip: a relative-motion
+    slip sample (the labels of :func:`record_tags`, whatever the tagging) lies in the window
+    or within ``window`` samples before or after it. The others are clean no-slip stretches:
+    even the samples just before an onset, whose force may already move, are a window away.
+    """
+    threshold = getattr(dataset, "slip_speed_m_s", REL_SPEED_THRESHOLD_M_S)
+    labels = relative_motion_labels(dataset.rel_speed_20hz_m_s[row], threshold)
+    if len(labels) < window:
+        return np.zeros(0, dtype=bool)
+    padded = np.concatenate((np.zeros(window, dtype=bool), labels, np.zeros(window, bool)))
+    # window k covers samples k .. k + w - 1; with w each side: padded[k .. k + 3w - 1]
+    return window_counts(padded, 3 * window)[:len(labels) - window + 1] > 0
+
+
+def fit_labels(detector: Any, data: Windowed) -> np.ndarray:
+    """The labels ``detector.fit`` is given for ``data``: the tags, or ``data.near_slip`` for
+    a detector whose ``FIT_LABELS`` is ``"near_slip"`` (the heuristic, which calibrates on
+    clean stretches)."""
+    if getattr(detector, "FIT_LABELS", "tags") == "near_slip":
+        if data.near_slip is None:
+            raise ValueError("these windows carry no near_slip labels (training.windowed "
+                             "makes them)")
+        return data.near_slip
+    return data.tags
+
+
 def windowed(dataset: RigDataset, cases: np.ndarray, tagging: str = "rel_motion_10",
              window: int = 20) -> Windowed:
-    """Windows and tags (:func:`record_tags`) of ``cases`` (dataset row indices)."""
+    """Windows, tags (:func:`record_tags`) and near-slip marks (:func:`record_near_slip`) of
+    ``cases`` (dataset row indices)."""
     _check_tagging(tagging)
-    windows, tags, owners = [], [], []
+    windows, tags, owners, near = [], [], [], []
     for row in cases:
         force = np.asarray(dataset.force_20hz_n[row], dtype=float)
         w = sliding_windows(force, window, copy=True)
         windows.append(w)
         tags.append(record_tags(dataset, row, tagging, window).astype(np.int8))
+        near.append(record_near_slip(dataset, row, window).astype(np.int8))
         owners.append(np.full(len(w), row))
-    return Windowed(np.concatenate(windows), np.concatenate(tags), np.concatenate(owners))
+    return Windowed(np.concatenate(windows), np.concatenate(tags), np.concatenate(owners),
+                    np.concatenate(near))
 
 
 def split_by_case(n_cases: int, seed: int, train_fraction: float = 0.7
@@ -249,7 +285,7 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
         wanted = {k: v for k, v in wanted.items() if k in accepted}
     detector = factory(**wanted)
     started = time.perf_counter()
-    detector.fit(train_windows, train.tags)
+    detector.fit(train_windows, fit_labels(detector, train))
     wall_s = time.perf_counter() - started
     detector.save(out)
     sources = {train_on: dataset}
