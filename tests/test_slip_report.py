@@ -73,6 +73,16 @@ def _check_cells(row, paper):
             assert low <= cell["ours"] <= high
 
 
+def test_fig6_draws_the_heuristic_beside_the_lstm_and_table1_shows_its_threshold(built):
+    """The paper's Fig. 6: a-b (the Table I heuristic) beside c-d (the LSTM), same traces."""
+    out, report, _ = built
+    assert (out / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert report["figure6"]["file"] == "fig6.png"
+    assert report["figure6"]["rig_case_index"] == report["figure"]["rig_case_index"]
+    (row,) = report["table1"]
+    assert row["threshold_n_s"] > 0 and "fig6.png" in (out / "report.md").read_text()
+
+
 def test_every_cell_of_the_three_tables(built):
     _, report, _ = built
     assert len(report["table1"]) == 1

@@ -9,7 +9,9 @@ the stand-in for the paper's real recordings), evaluates them, and writes into `
   beyond the paper, and a short method section with the exact command;
 - ``report.json``: every number (keys below);
 - ``fig6_lstm.png``: the paper's Fig. 6c/6d: true vs predicted slip of the Table III Model 1
-  LSTM on one held-out rig trace and one experimental trace.
+  LSTM on one held-out rig trace and one experimental trace;
+- ``fig6.png``: the paper's whole Fig. 6: the Table I heuristic's panels (a: the rig trace,
+  b: the experimental one) beside the LSTM's (c, d).
 
 Method
     - Windows: 20 samples of the 20 Hz load-cell force, stride 1
@@ -25,7 +27,8 @@ Method
       70/30 split by instance and are tested on the held-out rig cases and the 30 % held-out
       instances.
     - Table I: :class:`~bt_assembly.slip.heuristic.GradientHeuristic` (threshold = 3 x the
-      largest no-slip gradient of the rig training windows), tagging rel-motion(10).
+      largest gradient of the rig training windows that are clean no-slip stretches, no slip
+      sample within one window: ``near_slip``, per set), tagging rel-motion(10).
     - Table II: input "force", tagging rel-motion(10) (the paper names neither; these are
       Model 1's). The LSTM trained on rig data is Table III's Model 1 (trained once).
     - Table III: the paper's LSTM on the four inputs x three taggings. The paper prints rows 11
@@ -110,6 +113,8 @@ Keys of ``report.json`` (percentages are in %, 0-100; NaN is written as null)
         ``max_specificity`` (a fraction, not %) and ``cost_counts``).
     ``figure``
         ``file`` and the rig case / experimental instance plotted.
+    ``figure6``
+        The same for ``fig6.png`` (the heuristic's and the LSTM's panels, same traces).
     ``ablation``
         Model 1 with the rig's slip mechanisms switched off
         (:func:`~bt_assembly.slip_study.ablation.run_ablation`'s result; fractions, not %), or
@@ -156,6 +161,7 @@ from .training import (
     Augmentation,
     Windowed,
     evaluate,
+    fit_labels,
     split_by_case,
     split_by_condition,
     windowed,
@@ -352,7 +358,7 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
     windows = augmentation.apply(train.windows, ctx.seed)
     started = time.perf_counter()
     try:
-        detector.fit(windows, train.tags)
+        detector.fit(windows, fit_labels(detector, train))
     except (ValueError, RuntimeError) as error:
         row["error"] = f"training failed: {error}"
         detector = None
@@ -464,47 +470,89 @@ def _ablation(detector: Any, quick: bool) -> dict[str, Any] | None:
     return run_ablation(detector, **grid)
 
 
-def _figure(ctx: _Context, detector: Any, path: Path) -> dict[str, Any]:
-    """Fig. 6c/6d: true vs predicted slip of Model 1 on one rig and one experimental trace."""
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
-    # a representative held-out rig case: slipping, at the median force of those that slip
+    return plt
+
+
+def _figure_traces(ctx: _Context) -> tuple[int, int]:
+    """The traces Fig. 6 shows: a representative held-out rig case (slipping, at the median
+    force of those that slip) and the first slipping experimental instance."""
     slipping = ctx.rig_test[np.isfinite(ctx.rig.onset_s[ctx.rig_test])]
     if len(slipping) == 0:
         slipping = ctx.rig_test
     forces = ctx.rig.normal_force_n[slipping]
     rig_row = int(slipping[np.argmin(np.abs(forces - np.median(forces)))])
     exp_slipping = np.flatnonzero(np.isfinite(ctx.exp.onset_s))
-    exp_row = int(exp_slipping[0]) if len(exp_slipping) else 0
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), constrained_layout=True)
-    traces = (("rig", ctx.rig, rig_row, "(c) Simulated (rig) data, LSTM Model 1"),
-              ("experimental", ctx.exp, exp_row, "(d) Experimental data, LSTM Model 1"))
-    for ax, (_, dataset, row, title) in zip(axes, traces, strict=True):
-        data = windowed(dataset, np.array([row]), "rel_motion_10")
-        t = np.asarray(dataset.t_20hz_s[row], dtype=float)[detector.window_size - 1:]
-        predicted = detector.predict(data.windows).astype(int) if detector is not None \
-            else np.zeros(len(t), dtype=int)
-        ax.step(t, data.tags, where="post", color="black", label="true slip (tag)")
-        ax.step(t, 0.96 * predicted, where="post", color="tab:red", linestyle="--",
-                label="predicted slip")
-        ax.set_ylim(-0.1, 1.15)
-        ax.set_yticks([0, 1])
-        ax.set_ylabel("slip")
-        ax.set_title(title)
-        force = ax.twinx()
-        force.plot(dataset.t_20hz_s[row], dataset.force_20hz_n[row], color="tab:blue",
-                   alpha=0.4, linewidth=1)
-        force.set_ylabel("normal force (N)", color="tab:blue")
-        ax.legend(loc="upper left", fontsize=8)
-    axes[-1].set_xlabel("time (s)")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return rig_row, int(exp_slipping[0]) if len(exp_slipping) else 0
+
+
+def _draw_trace(ax: Any, dataset: Any, row: int, detector: Any, title: str) -> None:
+    """One panel: the trace's rel-motion(10) tags and the detector's flags (none: zeros),
+    with its normal force on a second axis."""
+    data = windowed(dataset, np.array([row]), "rel_motion_10")
+    window = detector.window_size if detector is not None else 20
+    t = np.asarray(dataset.t_20hz_s[row], dtype=float)[window - 1:]
+    predicted = detector.predict(data.windows).astype(int) if detector is not None \
+        else np.zeros(len(t), dtype=int)
+    ax.step(t, data.tags, where="post", color="black", label="true slip (tag)")
+    ax.step(t, 0.96 * predicted, where="post", color="tab:red", linestyle="--",
+            label="predicted slip")
+    ax.set_ylim(-0.1, 1.15)
+    ax.set_yticks([0, 1])
+    ax.set_ylabel("slip")
+    ax.set_title(title)
+    force = ax.twinx()
+    force.plot(dataset.t_20hz_s[row], dataset.force_20hz_n[row], color="tab:blue",
+               alpha=0.4, linewidth=1)
+    force.set_ylabel("normal force (N)", color="tab:blue")
+    ax.legend(loc="upper left", fontsize=8)
+
+
+def _figure_entry(ctx: _Context, path: Path, rig_row: int, exp_row: int) -> dict[str, Any]:
     return {"file": path.name, "rig_case_index": rig_row,
             "rig_case_id": int(ctx.rig.case_id[rig_row]), "experimental_index": exp_row,
             "experimental_case_id": int(ctx.exp.case_id[exp_row])}
+
+
+def _figure(ctx: _Context, detector: Any, path: Path) -> dict[str, Any]:
+    """Fig. 6c/6d: true vs predicted slip of Model 1 on one rig and one experimental trace."""
+    plt = _pyplot()
+    rig_row, exp_row = _figure_traces(ctx)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), constrained_layout=True)
+    traces = ((ctx.rig, rig_row, "(c) Simulated (rig) data, LSTM Model 1"),
+              (ctx.exp, exp_row, "(d) Experimental data, LSTM Model 1"))
+    for ax, (dataset, row, title) in zip(axes, traces, strict=True):
+        _draw_trace(ax, dataset, row, detector, title)
+    axes[-1].set_xlabel("time (s)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return _figure_entry(ctx, path, rig_row, exp_row)
+
+
+def _figure6(ctx: _Context, heuristic: Any, lstm: Any, path: Path) -> dict[str, Any]:
+    """The paper's Fig. 6: the Table I heuristic (a: rig trace, b: experimental trace) beside
+    Model 1 (c, d), on the traces of :func:`_figure`."""
+    plt = _pyplot()
+    rig_row, exp_row = _figure_traces(ctx)
+    fig, axes = plt.subplots(2, 2, figsize=(15, 6), constrained_layout=True)
+    threshold = getattr(heuristic, "threshold_n_s", None)
+    name = "heuristic" + (f" ({threshold:.2g} N/s)" if threshold is not None else "")
+    panels = (((0, 0), ctx.rig, rig_row, heuristic, f"(a) Simulated (rig) data, {name}"),
+              ((1, 0), ctx.exp, exp_row, heuristic, f"(b) Experimental data, {name}"),
+              ((0, 1), ctx.rig, rig_row, lstm, "(c) Simulated (rig) data, LSTM Model 1"),
+              ((1, 1), ctx.exp, exp_row, lstm, "(d) Experimental data, LSTM Model 1"))
+    for where, dataset, row, detector, title in panels:
+        _draw_trace(axes[where], dataset, row, detector, title)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return _figure_entry(ctx, path, rig_row, exp_row)
 
 
 # -- markdown ----------------------------------------------------------------------------------
@@ -548,6 +596,10 @@ def _markdown(report: dict[str, Any]) -> str:
     for row in report["table1"]:
         lines.append("| Gradient Force | Rel. motion (10) | "
                      + " | ".join(_cell(row, k) for k in spec_first) + " |")
+    thresholds = [r["threshold_n_s"] for r in report["table1"] if r.get("threshold_n_s")]
+    if thresholds:
+        lines += ["", f"Threshold {thresholds[0]:.3g} N/s: 3 x the largest gradient of the "
+                  "clean no-slip rig training windows (per set)."]
 
     lines += ["", "## Table II: detectors trained on simulation and experimental data", "",
               f"| Model | Trained on | {head_sens} |", "|---|---|---|---|---|---|"]
@@ -634,7 +686,8 @@ def _markdown(report: dict[str, Any]) -> str:
               f"them; experimental-trained models (Table II) train on {exp['train_instances']} "
               f"instances and test on {exp['test_instances']} (seeded 70/30 by instance).",
               "- Windows of 20 samples at 20 Hz, stride 1. Table I: gradient-threshold "
-              "heuristic (3 x the largest no-slip gradient of the rig training windows), "
+              "heuristic (3 x the largest gradient of the clean no-slip rig training windows, "
+              "no slip sample within one window), "
               "tagging rel-motion(10). Table II: input force, tagging rel-motion(10); the "
               "rig-trained LSTM is Table III's Model 1.",
               _augmentation_line(report),
@@ -642,7 +695,9 @@ def _markdown(report: dict[str, Any]) -> str:
               f"networks{'; quick mode: subsampled windows' if settings['quick'] else ''}. "
               f"Runtime {report['runtime_s']:.0f} s.",
               f"- Figure: `{report['figure']['file']}`" if report.get("figure") else
-              "- Figure: not drawn yet."]
+              "- Figure: not drawn yet.",
+              *([f"- Fig. 6 (heuristic a-b beside LSTM c-d): `{report['figure6']['file']}`"]
+                if report.get("figure6") else [])]
     return "\n".join(lines) + "\n"
 
 
@@ -769,7 +824,7 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
                              "test_instances": len(ctx.exp_test), "split": "instance 70/30"},
         },
         "table1": [], "table2": [], "table3": [], "table3_model1_by_case": None,
-        "beyond": [], "figure": None, "ablation": None, "runtime_s": 0.0,
+        "beyond": [], "figure": None, "figure6": None, "ablation": None, "runtime_s": 0.0,
         "feasibility": [dataset_latency_bound(ctx.exp, latency, aggregator, tagging=tagging)
                         for aggregator, latency in LATENCY_TARGETS
                         for tagging in ("rel_motion_10", "rel_motion_5")],
@@ -794,10 +849,11 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
     exp_all = ctx.windows("exp_all", "rel_motion_10")
 
     # Table I
-    row, _ = _row(ctx, model="heuristic", label="Gradient Force / Rel. motion",
+    row, heuristic = _row(ctx, model="heuristic", label="Gradient Force / Rel. motion",
                   trained_on="rig", feature="gradient", tagging="rel_motion_10", epochs=epochs,
                   paper=PAPER["table1"][0], train=ctx.windows("rig_train", "rel_motion_10"),
                   rig_test=rig_test, exp_test=exp_all, split="condition")
+    row["threshold_n_s"] = getattr(heuristic, "threshold_n_s", None)
     report["table1"].append(row)
     checkpoint("Table I heuristic", row)
 
@@ -818,6 +874,7 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
                 k: {**v, "paper": PAPER["table3"][0][k]} for k, v in row["cells"].items()}}
             report["table3"].append(t3)
             report["figure"] = _figure(ctx, model1, out / "fig6_lstm.png")
+            report["figure6"] = _figure6(ctx, heuristic, model1, out / "fig6.png")
             report["ablation"] = _ablation(model1, quick)
         checkpoint(f"Table II {labels[model]} trained on rig", row)
 
@@ -863,5 +920,6 @@ def build_report(rig_dir: str | Path, experimental_dir: str | Path, out_dir: str
     report["table3_model1_by_case"] = row
     report["complete"] = True
     checkpoint("Table III model 1, split by case", row)
-    say(f"wrote {out / 'report.md'}, {out / 'report.json'}, {out / 'fig6_lstm.png'}")
+    say(f"wrote {out / 'report.md'}, {out / 'report.json'}, {out / 'fig6_lstm.png'}, "
+        f"{out / 'fig6.png'}")
     return _clean(report)
