@@ -14,7 +14,8 @@ from bt_assembly.resources import builtin_trees
 from conftest import cli
 
 VARIANTS = ["assembly", "assembly_oracle", "assembly_no_guard", "assembly_firm",
-            *(f"assembly_{d}" for d in ("heuristic", "svm", "random_forest", "rnn", "cnn"))]
+            *(f"assembly_{d}" for d in ("heuristic", "svm", "random_forest", "rnn", "cnn")),
+            "assembly_paper"]
 
 
 def test_the_demo_command_runs_the_task_to_success_and_leaves_log_and_plot(tmp_path):
@@ -61,3 +62,22 @@ def test_an_episode_is_judged_from_ground_truth():
 def test_every_variant_loads(registry, name):
     spec = load_tree(builtin_trees()[name], registry)
     assert spec.scene.name == "assembly"
+
+
+def test_the_papers_configuration_is_model_1_and_the_vote_alone(registry):
+    """trees/assembly_paper.yaml: the rig-trained LSTM (Model 1), 7 of 10, no step, lost-grasp
+    or history check; the rest of the task (its recovery included) is assembly.yaml's."""
+    paper = load_tree(builtin_trees()["assembly_paper"], registry)
+    shipped = load_tree(builtin_trees()["assembly"], registry)
+    (detector,) = paper.plugins["slip_detector"]
+    (vote,) = paper.plugins["slip_aggregator"]
+    assert (detector.name, detector.params["weights"]) == ("lstm", "shipped")
+    assert (vote.name, vote.params) == ("vote", {"window": 10, "threshold": 7})
+    (guard,) = [node for node in paper.root.walk() if node.type == "slip_guard"]
+    assert (guard.params["step_fraction"], guard.params["lost_fraction"],
+            guard.params["history_s"]) == (0.0, 0.0, 0.0)
+
+    def shape(spec):
+        return [(node.path, node.type) for node in spec.root.walk()]
+
+    assert shape(paper) == shape(shipped)
