@@ -64,7 +64,12 @@ class RunResult:
         return EXIT_CODES[self.outcome]
 
 
-def _instantiate(registry: Registry, choice: PluginChoice) -> Any:
+def instantiate_plugin(registry: Registry, choice: PluginChoice) -> Any:
+    """A new instance of the plugin a tree file chose (an ensemble gets its members built).
+
+    Raises:
+        PluginError: the plugin failed to start (one line naming the tree file's place).
+    """
     factory = registry.get(choice.kind, choice.name).factory
     params = choice.params
     nested = getattr(factory, "MEMBERS", None)
@@ -152,13 +157,13 @@ class Runner:
     def _start(self) -> dict[str, Any]:
         py_trees.blackboard.Blackboard.clear()
         for role, choices in self.spec.plugins.items():
-            instances = [_instantiate(self.registry, c) for c in choices]
+            instances = [instantiate_plugin(self.registry, c) for c in choices]
             if role == "observers":
                 self.observers.extend(instances)
             else:
                 self.context.services[role] = instances[0]
         if self.spec.scene is not None:
-            world = _instantiate(self.registry, self.spec.scene)
+            world = instantiate_plugin(self.registry, self.spec.scene)
             self.context.world = world  # first: a reset that raises still closes it
             world.reset(self.seed)
         if self.spec.faults:

@@ -1,12 +1,13 @@
-"""``bt-assembly slip generate|train|report``: slip datasets, detector training and the
-paper's Tables I-III. Every action imports its study module when it runs, so the other
-commands never load torch."""
+"""``bt-assembly slip generate|train|report|transfer``: slip datasets, detector training,
+the paper's Tables I-III and the leave-one-domain-out event scores. Every action imports its
+study module when it runs, so the other commands never load torch."""
 
 from __future__ import annotations
 
 import argparse
 import os
 
+from ..errors import UsageError
 from .args import chosen_registry, non_negative_int, positive_int
 
 
@@ -76,6 +77,23 @@ def cmd_slip_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_slip_transfer(args: argparse.Namespace) -> int:
+    from ..slip_study.transfer_report import CONFIGS, SHIPPED_TREES, build_transfer_report
+
+    configs = args.configs.split(",") if args.configs else list(CONFIGS)
+    unknown = [name for name in configs if name not in CONFIGS]
+    if unknown:
+        raise UsageError(f"unknown configuration(s) {', '.join(unknown)}; known: "
+                         f"{', '.join(CONFIGS)}")
+    trees = [] if args.no_trees else list(args.tree or SHIPPED_TREES)
+    build_transfer_report(args.data, args.out, configs=configs, trees=trees, guard=args.guard,
+                          seed=args.seed, max_traces=args.max_traces or None,
+                          windows_per_domain=args.windows, epochs=args.epochs,
+                          progress=None if args.quiet else print)
+    print(f"wrote {args.out}/transfer.md and transfer.json")
+    return 0
+
+
 def add_parsers(sub) -> None:
     """Add ``slip`` and its actions to ``sub``, the main command's subparsers."""
     p = sub.add_parser("slip", help="slip datasets and detector training")
@@ -132,4 +150,25 @@ def add_parsers(sub) -> None:
                    help="1 epoch on subsampled windows: a smoke run in about 10 s")
     q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
     q.set_defaults(func=cmd_slip_report)
+
+    q = slip.add_parser("transfer", help="leave-one-domain-out event scores of the guard "
+                        "configurations, and the shipped trees' guards on every domain")
+    q.add_argument("--data", default="data", metavar="DIR",
+                   help="the folder with one set per domain (data/rig, data/xarm, ...)")
+    q.add_argument("--out", required=True, metavar="DIR")
+    q.add_argument("--configs", metavar="A,B", help="configurations to run (default: all)")
+    q.add_argument("--tree", action="append", metavar="FILE",
+                   help="a tree whose guard is scored as it ships (default: the shipped ones)")
+    q.add_argument("--no-trees", action="store_true", help="score no shipped tree")
+    q.add_argument("--guard", default="grasp_cnn", metavar="NAME",
+                   help="the configuration checked against the targets")
+    q.add_argument("--max-traces", type=non_negative_int, default=600, metavar="N",
+                   help="traces per domain (0: all; default 600)")
+    q.add_argument("--windows", type=positive_int, default=20_000, metavar="N",
+                   help="training windows per domain")
+    q.add_argument("--epochs", type=positive_int, metavar="N",
+                   help="epochs of the neural members (default: each configuration's)")
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
+    q.add_argument("--quiet", action="store_true", help="no progress lines")
+    q.set_defaults(func=cmd_slip_transfer)
 
