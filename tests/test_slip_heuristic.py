@@ -23,6 +23,8 @@ from bt_assembly.slip.heuristic import (
 from bt_assembly.slip.windows import sliding_windows
 from bt_assembly.slip_study.training import fit_labels, record_near_slip, windowed
 
+from conftest import Recorder
+
 
 def trace(seed=0):
     """Stable grasp with 0.01 N noise, then a 0.5 N drop over 3 samples (a slip signature)."""
@@ -257,3 +259,26 @@ def test_the_plugin_is_chosen_from_a_tree_file():
     with pytest.raises(TreeError, match=r"'calibration' .* must be one of 'per_set'"):
         load_tree_text("version: 1\nplugins: {slip_detector: {name: heuristic, params: "
                        "{calibration: each}}}\nroot: success\n", registry, file="t.yaml")
+
+
+def test_the_slip_guard_runs_a_per_grasp_heuristic_through_its_calibration(cell_registry):
+    """A calibration stretch longer than the window reads 0 (not NaN, which the guard takes
+    for a detector fault); the fall after it is declared by the vote."""
+    readings = [2.0] * 60 + [2.0 - 0.05 * k for k in range(1, 21)]
+    text = f"""
+version: 1
+scene: {{name: scripted_cell, params: {{readings: {readings}}}}}
+plugins:
+  slip_detector: {{name: heuristic, params: {{calibration: per_grasp, calibration_s: 2.0}}}}
+blackboard: {{grasp_settled: true}}
+root:
+  slip_guard: {{settle_ticks: 0, stuck_samples: 0, step_fraction: 0.0, lost_fraction: 0.0}}
+"""
+    spec = load_tree_text(text, cell_registry, file="guard.yaml")
+    recorder = Recorder()
+    result = Runner(spec, cell_registry, observers=[recorder]).run(100)
+    events = [e for r in recorder.records if r.get("type") == "tick" for e in r["events"]]
+    assert result.outcome == "FAILURE"
+    (slip,) = events
+    assert slip["kind"] == "slip"  # 1 N/s against the floor's 0.3 N/s, 7 flags of 10
+    assert slip["time_s"] == pytest.approx((60 + 6) * 0.05)
