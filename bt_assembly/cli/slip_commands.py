@@ -30,7 +30,13 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
         print(f"{args.out}: {len(kept)} of {total} episodes reached their push (seeds "
               f"{seed}-{seed + total // 2 - 1}, {variants})")
         return 0
-    if args.kind == "rig":
+    if args.kind in _domain_names():
+        from ..slip_study.domains.domain_set import generate_domain_set
+
+        summary = generate_domain_set(args.kind, args.out, args.seed, cases=args.cases,
+                                      workers=args.workers or None, overwrite=args.overwrite,
+                                      progress=progress)
+    elif args.kind == "rig":
         summary = generate_rig_dataset(args.out, args.seed, workers=args.workers or None,
                                        forces=args.forces, frictions=args.frictions,
                                        overwrite=args.overwrite, progress=progress)
@@ -41,6 +47,17 @@ def cmd_slip_generate(args: argparse.Namespace) -> int:
     print(f"{args.out}: {summary.generated_cases} cases generated in {summary.wall_s:.1f} s "
           f"({summary.cases_per_s:.1f} cases/s, {summary.workers} workers)")
     return 0
+
+
+def _domains():
+    """The slip zoo's domains (:data:`bt_assembly.slip_study.domains.DOMAINS`)."""
+    from ..slip_study.domains import DOMAINS
+
+    return DOMAINS
+
+
+def _domain_names() -> list[str]:
+    return list(_domains())
 
 
 def cmd_slip_train(args: argparse.Namespace) -> int:
@@ -99,10 +116,14 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("slip", help="slip datasets and detector training")
     slip = p.add_subparsers(dest="slip_command", required=True, metavar="ACTION")
     q = slip.add_parser("generate", help="generate a slip dataset")
-    q.add_argument("kind", choices=["rig", "xarm", "task"],
+    q.add_argument("kind", choices=["rig", "xarm", "task", *_domain_names()],
                    help="rig: the paper's 3000-case simulated grid; xarm: the 'experimental' "
                    "set (100 slip instances on the xArm scene); task: the push phase of "
-                   "recorded gentle- and firm-grip task episodes, with the 2 s before it")
+                   "recorded gentle- and firm-grip task episodes, with the 2 s before it; "
+                   + "; ".join(f"{name}: {d.description} ({d.default_cases} cases)"
+                               for name, d in _domains().items()))
+    q.add_argument("--cases", type=positive_int, default=None, metavar="N",
+                   help="a slip domain's cases (default: the domain's default)")
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--workers", type=non_negative_int, default=0, metavar="K",
@@ -116,7 +137,8 @@ def add_parsers(sub) -> None:
     q.add_argument("--instances", type=positive_int, default=100,
                    help="xarm: slip instances, a multiple of the 4 grip levels (100)")
     q.add_argument("--overwrite", action="store_true",
-                   help="rig, xarm: replace a dataset of other parameters found in --out")
+                   help="rig, xarm, slip domains: replace a dataset of other parameters "
+                        "found in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_slip_generate)
     q = slip.add_parser("train", help="train a slip detector on a dataset and evaluate it")

@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from .scenario import (
+    LAST_START_S,
     CaseSpec,
     draw_mechanics,
     duration_for,
@@ -112,6 +113,8 @@ def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
     actions = []
     ratios = []
     for k in range(n_moves):
+        if actions and t > LAST_START_S:  # the trace ends at 20 s
+            break
         if slips:
             ratio = float(rng.uniform(1.05, 2.5) if k == 0 else rng.uniform(0.3, 2.5))
         else:
@@ -126,7 +129,7 @@ def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
     peak = max(abs(a.get("distance_m", 0.0)) * 5.7735 / a["duration_s"]**2
                if a["kind"] == "move" else a["speed_m_s"] * math.pi / (2 * a["duration_s"])
                for a in actions)
-    scenario = {"intended_slip": slips, "runaway": runaway, "n_moves": n_moves,
+    scenario = {"intended_slip": slips, "runaway": runaway, "n_moves": len(actions),
                 "peak_accel_m_s2": peak, "first_load_ratio": ratios[0], "gravity_load_n": gravity,
                 "hold_capacity_n": capacity}
     return CaseSpec(domain=NAME, case_id=case_id, duration_s=duration, grip_n=grip,

@@ -2,8 +2,8 @@
 
 Physics
     The object is held under its weight at 5-60 % of the hold's worst-case capacity (the
-    texture's weakest point). Half the traces (``quiet``) are plain holds of 6-20 s: only the
-    sensor's noise, drift and quantization move the reading. The other half get 2-6
+    texture's weakest point). 40 % of the traces (``quiet``) are plain holds of 6-20 s: only the
+    sensor's noise, drift and quantization move the reading. The other 60 % get 2-6
     disturbances, 0.3-2.5 s apart, each drawn from:
 
     - ``grip_change``: the grip command steps (5 ms) or ramps (0.1-2 s) to 50-200 % of the
@@ -40,6 +40,7 @@ import math
 import numpy as np
 
 from .scenario import (
+    LAST_START_S,
     CaseSpec,
     draw_mechanics,
     duration_for,
@@ -109,7 +110,7 @@ def _disturbance(rng: np.random.Generator, kind: str, t0: float, grip: float,
 
 def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
     """One disturbed-hold case from its generator (module docstring for the draws)."""
-    quiet = bool(rng.random() < 0.5)
+    quiet = bool(rng.random() < 0.4)
     grip = log_uniform(rng, 0.5, 10.0)
     mu_s = float(rng.uniform(0.3, 1.2))
     preload = float(rng.uniform(0.05, 0.6))
@@ -132,6 +133,8 @@ def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
         t = quiet_start(rng)
         now = grip  # the grip command when the next disturbance starts
         for _ in range(int(rng.integers(2, 7))):
+            if actions and t > LAST_START_S:  # the trace ends at 20 s
+                break
             kind = str(rng.choice(KINDS, p=WEIGHTS))
             margin = per_newton * now - gravity
             action = _disturbance(rng, kind, t, now, margin, mass, min_grip, 2.0 * grip)

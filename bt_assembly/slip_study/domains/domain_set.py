@@ -49,12 +49,11 @@ from ..sharded import (
 from ..traces import SAMPLE_RATE_HZ, SlipTrace
 from . import DOMAINS, Domain
 from .grasp_model import DT_S
-from .scenario import INVISIBLE_BELOW, SLIP_SPEED_M_S, CaseSpec, run_case
+from .scenario import INVISIBLE_BELOW, MAX_DURATION_S, SLIP_SPEED_M_S, CaseSpec, run_case
 
 #: The format name and version written into the manifest and every shard.
 FORMAT = "bt-assembly-slip-domain/1"
-#: The longest trace, s, and its samples at 20 Hz (the padded length of every 20 Hz array).
-MAX_DURATION_S = 20.0
+#: The longest trace's samples at 20 Hz (the padded length of every 20 Hz array).
 MAX_SAMPLES = round(MAX_DURATION_S * SAMPLE_RATE_HZ) + 1
 
 _F32 = ("case", "n_20hz")

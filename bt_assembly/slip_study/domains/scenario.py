@@ -66,6 +66,9 @@ INVISIBLE_BELOW = 3.0
 TRANSIENT_S = 0.5
 #: The quiet settled grasp every trace starts with, at least, s.
 QUIET_S = 2.0
+#: The longest trace, s, and the latest start of a scheduled action after the first.
+MAX_DURATION_S = 20.0
+LAST_START_S = 17.0
 #: The amplitude fields of each action kind (scaled together by :func:`scaled_actions`).
 AMPLITUDES = {"grip": (), "load": ("peak_n",), "pull": ("speed_m_s",),
               "tap": ("tangential_n", "normal_n"), "nudge": ("tangential_n", "normal_n"),
@@ -254,7 +257,7 @@ def end_of(action: dict[str, Any]) -> float:
 
 
 def duration_for(actions: list[dict[str, Any]], tail_s: float, low: float = 6.0,
-                 high: float = 20.0) -> float:
+                 high: float = MAX_DURATION_S) -> float:
     """A trace length that holds the actions and ``tail_s`` after them, in [low, high], a
     multiple of 0.05 s."""
     end = max([QUIET_S, *(end_of(a) for a in actions)]) + tail_s

@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from .scenario import (
+    LAST_START_S,
     CaseSpec,
     draw_mechanics,
     duration_for,
@@ -75,6 +76,8 @@ def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
     t = quiet_start(rng)
     actions = []
     for _ in range(int(rng.integers(1, 3))):
+        if actions and t > LAST_START_S:  # the trace ends at 20 s
+            break
         freq = log_uniform(rng, 5.0, 60.0)
         band = 0.0 if rng.random() < 0.5 else float(rng.uniform(1.0, 0.5 * freq))
         beta = float(rng.uniform(0.0, math.radians(80.0)))
