@@ -43,7 +43,7 @@ Tangential subsystem
 
 Outputs (per 1 ms step): the common normal force and each finger's, the friction force carried
 by the pads (``tangential``, both pads), the slide distance ``s`` and its speed, the pad shear.
-A 10 s trace takes about 30-40 ms (a plain Python loop over precomputed input lists).
+A 10 s trace takes about 10-20 ms (a plain Python loop over precomputed input lists).
 """
 
 from __future__ import annotations
