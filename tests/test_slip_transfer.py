@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bt_assembly.slip.detector import WindowDetector
-from bt_assembly.slip.grasp_normalized import GraspNormalized, GraspNormalizer
+from bt_assembly.slip.grasp_normalized import GraspNormalizer
 from bt_assembly.slip_study.traces import SlipTrace
 from bt_assembly.slip_study.transfer import (
     GuardConfig,
@@ -51,17 +51,36 @@ def test_normalizer_is_scale_free():
     assert GraspNormalizer().fit(np.full(20, 1.0))[1] == pytest.approx(0.005)
 
 
-def test_streaming_wrapper_equals_batch_normalization():
+def test_streaming_normalization_equals_batch_normalization():
     force = 3.0 + 0.02 * np.random.default_rng(1).standard_normal(80)
-    inner = _LargestStep()
-    wrapped = GraspNormalized(_LargestStep(), GraspNormalizer())
-    streamed = [wrapped.update(f) for f in force]
+    plain = _LargestStep()
+    normalized = _LargestStep()
+    normalized.grasp_normalizer = GraspNormalizer()
+    streamed = [normalized.update(f) for f in force]
     assert all(math.isnan(v) for v in streamed[:19])
-    z = GraspNormalizer().normalize(force)
-    batch = [inner.update(v) for v in z]
+    batch = [plain.update(v) for v in GraspNormalizer().normalize(force)]
     np.testing.assert_allclose(streamed[19:], batch[19:])
-    wrapped.reset()
-    assert math.isnan(wrapped.update(3.0))
+    normalized.reset()
+    assert math.isnan(normalized.update(3.0))
+    with pytest.raises(ValueError, match="longer than the window"):
+        _LargestStep(window_size=10).grasp_normalizer = GraspNormalizer(calibration=20)
+
+
+def test_neural_weights_carry_the_normalization(tmp_path):
+    from bt_assembly.slip.neural import NeuralDetector
+
+    rng = np.random.default_rng(2)
+    windows = rng.standard_normal((64, 20))
+    labels = (np.abs(np.diff(windows, axis=1)).max(axis=1) > 3).astype(int)
+    detector = NeuralDetector("cnn", epochs=1)
+    detector.fit(windows, labels)
+    detector.grasp_normalizer = GraspNormalizer(scale="level")
+    detector.save(tmp_path / "w.pt")
+    loaded = NeuralDetector("cnn", weights=str(tmp_path / "w.pt"))
+    assert loaded.grasp_normalizer.as_dict() == detector.grasp_normalizer.as_dict()
+    force = 2.0 + 0.05 * rng.standard_normal(40)
+    np.testing.assert_allclose([loaded.update(f) for f in force],
+                               [detector.update(f) for f in force], equal_nan=True)
 
 
 def test_now_tags():

@@ -42,6 +42,7 @@ from ..files import (
 )
 from ..protocols import StreamingSlipDetector
 from ..vocabulary.params import Param
+from .grasp_normalized import GraspNormalizer
 from .windows import FEATURE_KINDS, StreamingWindow
 
 #: The tree-file parameters every trained detector plugin takes.
@@ -272,10 +273,34 @@ class WindowDetector(StreamingSlipDetector):
         self.threshold = float(threshold)
         self._stream = StreamingWindow(self.window_size)
         self._single = np.zeros((1, self.window_size))
+        self._normalizer: GraspNormalizer | None = None
+        self._calibration: list[float] = []
+        self._level, self._scale = 0.0, 1.0
+
+    @property
+    def grasp_normalizer(self) -> GraspNormalizer | None:
+        """The per-grasp normalization of the stream (:mod:`.grasp_normalized`), or None.
+
+        With one, :meth:`update` takes the raw force and feeds the windows the force in units
+        of the grasp's quiet first ``calibration`` samples, which also fill the first window;
+        :meth:`predict_proba` takes windows already normalized (as training saw them).
+        """
+        return self._normalizer
+
+    @grasp_normalizer.setter
+    def grasp_normalizer(self, normalizer: GraspNormalizer | None) -> None:
+        if normalizer is not None and normalizer.calibration > self.window_size:
+            raise ValueError(f"a calibration of {normalizer.calibration} samples is longer "
+                             f"than the window ({self.window_size}): the first output would "
+                             f"come after the window is full")
+        self._normalizer = normalizer
+        self.reset()
 
     def reset(self) -> None:
-        """Forget the streaming history (a new grasp)."""
+        """Forget the streaming history (a new grasp), and the grasp's calibration."""
         self._stream.reset()
+        self._calibration = []
+        self._level, self._scale = 0.0, 1.0
 
     def update(self, force_n: float) -> float:
         """Push one 20 Hz sample; the slip probability of the latest window (NaN until full).
@@ -283,13 +308,32 @@ class WindowDetector(StreamingSlipDetector):
         Raises:
             ValueError: for a NaN or infinite sample (a sensor fault, never "no slip").
         """
-        if not math.isfinite(force_n):
-            raise ValueError(f"load-cell sample is not finite: {force_n!r}")
-        self._stream.push(force_n)
-        if not self._stream.ready:
+        if not self._push(force_n):
             return math.nan
         self._single[0, :] = self._stream.current
         return float(self.predict_proba(self._single)[0])
+
+    def _push(self, force_n: float) -> bool:
+        """Check one sample, normalize it (with a :attr:`grasp_normalizer`) and push it into
+        the window; whether a full window is there.
+
+        Raises:
+            ValueError: for a NaN or infinite sample.
+        """
+        if not math.isfinite(force_n):
+            raise ValueError(f"load-cell sample is not finite: {force_n!r}")
+        normalizer = self._normalizer
+        if normalizer is not None:
+            if len(self._calibration) < normalizer.calibration:
+                self._calibration.append(force_n)
+                if len(self._calibration) < normalizer.calibration:
+                    return False
+                self._level, self._scale = normalizer.fit(np.asarray(self._calibration))
+                for value in self._calibration[:-1]:
+                    self._stream.push((value - self._level) / self._scale)
+            force_n = (force_n - self._level) / self._scale
+        self._stream.push(force_n)
+        return self._stream.ready
 
     def predict(self, windows: np.ndarray) -> np.ndarray:
         """0/1 flags: probability at or above :attr:`threshold`."""

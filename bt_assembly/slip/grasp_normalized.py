@@ -16,9 +16,10 @@ one reading), ``level_fraction`` and ``floor_n`` floors that keep a noise-free s
 cell from dividing by zero and a barely-noisy one from blowing its quantization up to slip
 size. ``scale="level"`` divides by ``max(|f0|, floor_n)`` instead (relative change).
 
-:class:`GraspNormalized` wraps any window detector trained on normalized streams: its
-calibration samples also fill the first window, so it is blind for exactly one window after a
-reset, like the detector alone.
+A window detector with a ``grasp_normalizer``
+(:attr:`bt_assembly.slip.detector.WindowDetector.grasp_normalizer`; a neural detector's weights
+file carries it) streams the normalized force: its calibration samples also fill its first
+window, so it is blind for exactly one window after a reset, like the detector without it.
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from ..protocols import StreamingSlipDetector
-
 #: The normalization scales: the grasp's noise (with floors), or its level.
 SCALES = ("noise", "level")
 #: Default calibration length, samples (1 s at 20 Hz: one window).
 CALIBRATION_SAMPLES = 20
+#: The fields of a normalization (:meth:`GraspNormalizer.as_dict`, a weights file's
+#: ``grasp_normalization``).
+NORMALIZATION_FIELDS = ("calibration", "scale", "level_fraction", "floor_n")
 #: Default floors of the scale: a share of the grip level, and an absolute one, N.
 LEVEL_FRACTION = 0.005
 FLOOR_N = 0.003
@@ -86,48 +88,6 @@ class GraspNormalizer:
         return (force - level) / scale
 
     def as_dict(self) -> dict[str, Any]:
+        """The fields of :data:`NORMALIZATION_FIELDS` (the constructor's arguments)."""
         return {"calibration": self.calibration, "scale": self.scale,
                 "level_fraction": self.level_fraction, "floor_n": self.floor_n}
-
-
-class GraspNormalized(StreamingSlipDetector):
-    """A window detector fed the grasp-normalized stream (:class:`GraspNormalizer`).
-
-    Args:
-        detector: a streaming window detector trained on normalized streams.
-        normalizer: the normalization it was trained with.
-    """
-
-    def __init__(self, detector: Any, normalizer: GraspNormalizer):
-        self.detector = detector
-        self.normalizer = normalizer
-        self.threshold = float(detector.threshold)
-        self.window_size = max(int(getattr(detector, "window_size", 1)),
-                               normalizer.calibration)
-        self._pending: list[float] = []
-        self._level = 0.0
-        self._scale = 1.0
-        self._calibrated = False
-
-    def reset(self) -> None:
-        """A new grasp: forget the window and the calibration."""
-        self.detector.reset()
-        self._pending = []
-        self._calibrated = False
-
-    def update(self, force_n: float) -> float:
-        """One reading; the inner detector's probability (NaN while calibrating or filling)."""
-        if not math.isfinite(force_n):
-            raise ValueError(f"load-cell sample is not finite: {force_n!r}")
-        if self._calibrated:
-            return float(self.detector.update((force_n - self._level) / self._scale))
-        self._pending.append(float(force_n))
-        if len(self._pending) < self.normalizer.calibration:
-            return math.nan
-        self._level, self._scale = self.normalizer.fit(np.asarray(self._pending))
-        self._calibrated = True
-        probability = math.nan
-        for value in self._pending:
-            probability = float(self.detector.update((value - self._level) / self._scale))
-        self._pending = []
-        return probability

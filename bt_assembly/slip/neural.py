@@ -80,12 +80,14 @@ from .detector import (
     check_archive,
     check_feature,
     check_header,
+    check_integer,
     check_number,
     check_windows,
     error_reason,
     read_weights_bytes,
     resolve_weights,
 )
+from .grasp_normalized import NORMALIZATION_FIELDS, SCALES, GraspNormalizer
 from .windows import FEATURE_KINDS, FLAT_RANGE_N, SAMPLE_RATE_HZ, feature_length, features
 
 ARCHITECTURES = ("lstm", "rnn", "cnn")
@@ -289,15 +291,11 @@ class NeuralDetector(WindowDetector):
         """
         if self._backend != "numpy" or not self.trained:
             return super().update(force_n)
-        if not math.isfinite(force_n):
-            raise ValueError(f"load-cell sample is not finite: {force_n!r}")
-        stream = self._stream
-        stream.push(force_n)
-        if not stream.ready:
+        if not self._push(force_n):
             return math.nan
         if self._fast is None or self._fast_network is not self.network:
             self.prepare_stream()
-        return self._fast(stream.current)
+        return self._fast(self._stream.current)
 
     # -- weights -------------------------------------------------------------------------
 
@@ -309,6 +307,8 @@ class NeuralDetector(WindowDetector):
         payload: dict[str, Any] = {
             **self.header(), "architecture": self.architecture, "feature": self.feature,
             "scaling": self.scaling, "mean": self.mean, "scale": self.scale,
+            **({"grasp_normalization": self.grasp_normalizer.as_dict()}
+               if self.grasp_normalizer is not None else {}),
             "state_dict": {k: v.detach().clone() for k, v in self.network.state_dict().items()},
         }
         temporary = path.with_name(path.name + ".tmp")
@@ -338,6 +338,8 @@ class NeuralDetector(WindowDetector):
         self.network.eval()
         self.trained = True
         self.__init_stream()
+        normalization = payload.get("grasp_normalization")
+        self.grasp_normalizer = GraspNormalizer(**normalization) if normalization else None
         self.prepare_stream()
 
     def __init_stream(self) -> None:
@@ -620,6 +622,24 @@ def _read(path: str | Path, expected: str) -> dict[str, Any]:
                            ) from None
 
 
+def _checked_normalization(value: Any, window_size: int) -> dict[str, Any]:
+    """The ``grasp_normalization`` of a weights file, checked: exactly the
+    :class:`~bt_assembly.slip.grasp_normalized.GraspNormalizer` fields, ``calibration`` an
+    integer in [3, ``window_size``], a known ``scale``, ``level_fraction`` in [0, 1] and
+    ``floor_n`` in [1e-6, 1e3] N."""
+    if not isinstance(value, dict) or set(value) != set(NORMALIZATION_FIELDS):
+        raise ValueError(f"grasp_normalization must hold exactly "
+                         f"{', '.join(NORMALIZATION_FIELDS)}")
+    scale = value["scale"]
+    if not isinstance(scale, str) or scale not in SCALES:
+        raise ValueError(f"unknown grasp_normalization scale {str(scale)[:40]!r}; known: "
+                         f"{', '.join(SCALES)}")
+    return {"calibration": check_integer(value["calibration"], "calibration", 3, window_size),
+            "scale": scale,
+            "level_fraction": check_number(value["level_fraction"], "level_fraction", 0.0, 1.0),
+            "floor_n": check_number(value["floor_n"], "floor_n", 1e-6, 1e3)}
+
+
 def _checked(payload: dict[str, Any]) -> dict[str, Any]:
     """The values of a loaded weights payload, checked as :func:`_read` says (KeyError,
     TypeError or ValueError naming the first problem)."""
@@ -636,6 +656,9 @@ def _checked(payload: dict[str, Any]) -> dict[str, Any]:
     values["mean"] = check_number(payload["mean"], "mean", -MAX_WEIGHT_MAGNITUDE,
                                   MAX_WEIGHT_MAGNITUDE)
     values["scale"] = check_number(payload["scale"], "scale", MIN_INPUT_SCALE, MAX_INPUT_SCALE)
+    if payload.get("grasp_normalization") is not None:
+        values["grasp_normalization"] = _checked_normalization(payload["grasp_normalization"],
+                                                               values["window_size"])
     state = payload["state_dict"]
     if not isinstance(state, dict):
         raise ValueError(f"state_dict must be a mapping of tensors, got {type(state).__name__}")

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..slip.aggregators import make_aggregator
 from ..slip.decision import GuardDecision
-from ..slip.grasp_normalized import GraspNormalized, GraspNormalizer
+from ..slip.grasp_normalized import GraspNormalizer
 from ..slip.windows import WINDOW, sliding_windows
 from .events import EventScore, run_decider, score_trace, stable_samples
 from .traces import SlipTrace
@@ -169,16 +169,17 @@ class TrainedGuard:
         return out
 
     def streaming(self) -> Any:
-        """A streaming detector of this configuration (what a tree would run)."""
+        """A streaming detector of this configuration (what a tree would run): the members
+        normalize their own stream per grasp when the configuration does."""
+        for member in self.members:
+            member.threshold = self.threshold
+            if self.config.normalize is not None:
+                member.grasp_normalizer = GraspNormalizer(scale=self.config.normalize)
         if len(self.members) == 1:
-            detector = self.members[0]
-        else:
-            from ..slip.ensemble import EnsembleDetector
-            detector = EnsembleDetector(members=self.members, combine="mean")
-        detector.threshold = self.threshold
-        if self.config.normalize is not None:
-            return GraspNormalized(detector, GraspNormalizer(scale=self.config.normalize))
-        return detector
+            return self.members[0]
+        from ..slip.ensemble import EnsembleDetector
+        return EnsembleDetector(members=self.members, combine="mean",
+                                threshold=self.threshold)
 
 
 def train_guard(config: GuardConfig, domains: Mapping[str, Sequence[SlipTrace]], *,
