@@ -94,7 +94,7 @@ def load_domain(name: str, directory: str | Path) -> list[SlipTrace]:
     if name == "task":
         return task_traces(directory)
     module = importlib.import_module("bt_assembly.slip_study.domains.domain_set")
-    return module.load_domain_traces(directory)
+    return module.load_domain_set(directory, verify=False)
 
 
 def load_zoo(root: str | Path, names: Sequence[str] = DOMAIN_NAMES, *,
