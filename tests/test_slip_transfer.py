@@ -105,3 +105,11 @@ def test_leave_one_domain_out_runs_and_transfers_across_scales():
     assert set(table) == {"small", "large"}
     assert set(table["small"]) == {"held_out", "in_domain"}
     assert table["large"]["held_out"]["declared"] == summary["declared"]
+
+
+def test_near_slip_tags_mark_a_window_around_every_slip():
+    slip = np.zeros(100, dtype=bool)
+    slip[60] = True
+    near = window_tags(slip, "near_slip")       # windows 0..80 (ending at 19..99)
+    assert near[20] == 0 and near[21] == 1      # window 21..40 lies within 20 of sample 60
+    assert near[80] == 1 and near.sum() == 60

@@ -117,8 +117,18 @@ def _stream(config: GuardConfig, trace: SlipTrace) -> np.ndarray:
 
 
 def window_tags(slip: np.ndarray, tagging: str, window: int = WINDOW) -> np.ndarray:
-    """Per window of ``slip`` (per-sample labels): 1 slip, 0 no slip, -1 left out."""
+    """Per window of ``slip`` (per-sample labels): 1 slip, 0 no slip, -1 left out.
+
+    ``"near_slip"`` (what the heuristic calibrates on, :attr:`~bt_assembly.slip.heuristic.
+    GradientHeuristic.FIT_LABELS`): 1 when a slip sample lies in the window or within one
+    window before or after it, else 0 (a clean no-slip stretch).
+    """
     counts = np.convolve(slip.astype(np.int64), np.ones(window, dtype=np.int64), "valid")
+    if tagging == "near_slip":
+        padded = np.concatenate((np.zeros(window, dtype=np.int64), counts,
+                                 np.zeros(window, dtype=np.int64)))
+        near = np.convolve(padded, np.ones(2 * window + 1, dtype=np.int64), "valid")
+        return (near > 0).astype(np.int64)
     if tagging == "now":
         last = slip[window - 1:]
         return np.where(counts == 0, 0, np.where(last & (counts >= 2), 1, -1))
@@ -127,14 +137,16 @@ def window_tags(slip: np.ndarray, tagging: str, window: int = WINDOW) -> np.ndar
 
 
 def training_windows(config: GuardConfig, traces: Sequence[SlipTrace], limit: int,
-                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """At most ``limit`` tagged windows of ``traces`` (drawn at random when there are more)."""
+                     rng: np.random.Generator, tagging: str | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``limit`` tagged windows of ``traces`` (drawn at random when there are more),
+    tagged by ``tagging`` (default: the configuration's)."""
     windows, tags = [], []
     for trace in traces:
         stream = _stream(config, trace)
         if stream.shape[0] < WINDOW:
             continue
-        tag = window_tags(trace.slip[trace.start:], config.tagging)
+        tag = window_tags(trace.slip[trace.start:], tagging or config.tagging)
         keep = tag >= 0
         windows.append(sliding_windows(stream, WINDOW, copy=True)[keep])
         tags.append(tag[keep])
@@ -185,15 +197,22 @@ class TrainedGuard:
 def train_guard(config: GuardConfig, domains: Mapping[str, Sequence[SlipTrace]], *,
                 seed: int = 0, windows_per_domain: int = 30_000) -> TrainedGuard:
     """Train every member of ``config`` on the same number of windows from each domain."""
-    rng = np.random.default_rng(seed)
-    parts = [training_windows(config, traces, windows_per_domain, rng)
-             for _, traces in sorted(domains.items())]
-    x = np.concatenate([p[0] for p in parts])
-    y = np.concatenate([p[1] for p in parts])
+    data: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    def tagged(tagging: str) -> tuple[np.ndarray, np.ndarray]:
+        if tagging not in data:
+            rng = np.random.default_rng(seed)
+            parts = [training_windows(config, traces, windows_per_domain, rng, tagging)
+                     for _, traces in sorted(domains.items())]
+            data[tagging] = (np.concatenate([p[0] for p in parts]),
+                             np.concatenate([p[1] for p in parts]))
+        return data[tagging]
+
     members = []
     for family, feature in config.members:
         detector = _make(family, feature, config.epochs, seed)
-        detector.fit(x, y)
+        near = getattr(detector, "FIT_LABELS", "tags") == "near_slip"
+        detector.fit(*tagged("near_slip" if near else config.tagging))
         detector.threshold = config.threshold
         members.append(detector)
     guard = TrainedGuard(config, members)
