@@ -712,6 +712,7 @@ WORKERS: dict[tuple[str, ...], list[str]] = {
     ("slip", "train"): ["bt_assembly.slip_study.training.train_detector"],
     ("slip", "report"): ["bt_assembly.slip_study.report.build_report"],
     ("slip", "transfer"): ["bt_assembly.slip_study.transfer_report.build_transfer_report"],
+    ("slip", "train-zoo"): ["bt_assembly.slip_study.zoo_training.train_zoo_detector"],
     ("vision", "generate"): ["bt_assembly.vision.dataset.generate"],
     ("vision", "train"): ["bt_assembly.vision.training.train"],
     ("vision", "eval"): ["bt_assembly.vision.evaluate.evaluate"],

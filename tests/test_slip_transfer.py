@@ -113,3 +113,37 @@ def test_near_slip_tags_mark_a_window_around_every_slip():
     near = window_tags(slip, "near_slip")       # windows 0..80 (ending at 19..99)
     assert near[20] == 0 and near[21] == 1      # window 21..40 lies within 20 of sample 60
     assert near[80] == 1 and near.sum() == 60
+
+
+@pytest.fixture(scope="module")
+def small_zoo(tmp_path_factory):
+    """Three small grasp-model domains on disk (two with slips: one is always trained on)."""
+    from bt_assembly.slip_study.domains.domain_set import generate_domain_set
+
+    root = tmp_path_factory.mktemp("zoo")
+    for name in ("load_ramp", "vibration", "disturbed_hold"):
+        generate_domain_set(name, root / name, 0, cases=10, workers=1)
+    return root
+
+
+def test_transfer_report_and_train_zoo(small_zoo, tmp_path):
+    import json
+
+    from bt_assembly.slip.neural import NeuralDetector
+    from bt_assembly.slip_study.transfer_report import build_transfer_report
+    from bt_assembly.slip_study.zoo_training import train_zoo_detector
+
+    report = build_transfer_report(small_zoo, tmp_path / "out", configs=["paper_svm", "grasp_cnn"],
+                                   guard="grasp_cnn", windows_per_domain=400, epochs=1)
+    assert set(report["domains"]) == {"load_ramp", "vibration", "disturbed_hold"}
+    assert "rig" in report["missing_domains"]
+    stored = json.loads((tmp_path / "out" / "transfer.json").read_text())
+    assert set(stored["configs"]["grasp_cnn"]["domains"]["load_ramp"]) == {"held_out",
+                                                                          "in_domain"}
+    markdown = (tmp_path / "out" / "transfer.md").read_text()
+    assert "| `paper_svm` |" in markdown and "Targets missed by `grasp_cnn`" in markdown
+    meta = train_zoo_detector("grasp_cnn", small_zoo, tmp_path / "cnn_zoo.pt",
+                              windows_per_domain=400, epochs=1)
+    loaded = NeuralDetector("cnn", weights=str(tmp_path / "cnn_zoo.pt"))
+    assert loaded.grasp_normalizer.as_dict() == meta["grasp_normalization"]
+    assert set(meta["in_sample_event_scores"]) == {"load_ramp", "vibration", "disturbed_hold"}

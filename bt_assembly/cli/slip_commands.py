@@ -1,4 +1,4 @@
-"""``bt-assembly slip generate|train|report|transfer``: slip datasets, detector training,
+"""``bt-assembly slip generate|train|report|transfer|train-zoo``: slip datasets, detector training,
 the paper's Tables I-III and the leave-one-domain-out event scores. Every action imports its
 study module when it runs, so the other commands never load torch."""
 
@@ -111,6 +111,17 @@ def cmd_slip_transfer(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_slip_train_zoo(args: argparse.Namespace) -> int:
+    from ..slip_study.zoo_training import train_zoo_detector
+
+    meta = train_zoo_detector(args.config, args.data, args.out, seed=args.seed,
+                              windows_per_domain=args.windows, epochs=args.epochs)
+    print(f"{args.config} trained on {', '.join(meta['data'])} in {meta['train_wall_s']:.0f} s "
+          f"(flag threshold {meta['threshold']:.3f}, calibrated on stable stretches: set it "
+          f"in the tree file); wrote {args.out} and {meta['metadata_file']}")
+    return 0
+
+
 def add_parsers(sub) -> None:
     """Add ``slip`` and its actions to ``sub``, the main command's subparsers."""
     p = sub.add_parser("slip", help="slip datasets and detector training")
@@ -193,4 +204,18 @@ def add_parsers(sub) -> None:
     q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--quiet", action="store_true", help="no progress lines")
     q.set_defaults(func=cmd_slip_transfer)
+
+    q = slip.add_parser("train-zoo", help="train a guard configuration on every slip domain "
+                        "and save its detector")
+    q.add_argument("--config", default="grasp_cnn", metavar="NAME",
+                   help="a configuration of slip transfer (default grasp_cnn)")
+    q.add_argument("--data", default="data", metavar="DIR",
+                   help="the folder with one set per domain")
+    q.add_argument("--out", required=True, metavar="FILE", help="the weights file to write")
+    q.add_argument("--windows", type=positive_int, default=30_000, metavar="N",
+                   help="training windows per domain")
+    q.add_argument("--epochs", type=positive_int, metavar="N",
+                   help="epochs (default: the configuration's)")
+    q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
+    q.set_defaults(func=cmd_slip_train_zoo)
 
