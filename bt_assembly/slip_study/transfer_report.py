@@ -127,6 +127,7 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
         report["configs"][name] = {"config": config.as_dict(), "domains": table,
                                    "wall_s": round(time.perf_counter() - t0, 1)}
         say(f"{name}: done in {time.perf_counter() - t0:.0f} s")
+        _write(out_dir, report, started)  # a checkpoint: an interrupted report keeps its rows
     for tree in trees:
         from .tree_guards import tree_guard
         shipped = tree_guard(tree)
@@ -139,13 +140,18 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
         report["guard_misses"] = {
             name: target_misses(result["held_out"])
             for name, result in report["configs"][guard]["domains"].items()}
+    _write(out_dir, report, started)
+    return report
+
+
+def _write(out_dir: str | Path, report: dict[str, Any], started: float) -> None:
+    """Write ``transfer.json`` and ``transfer.md`` of the report so far."""
     report["wall_s"] = round(time.perf_counter() - started, 1)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "transfer.json").write_text(json.dumps(_clean(report), indent=1) + "\n",
                                        encoding="utf-8")
     (out / "transfer.md").write_text(transfer_markdown(report), encoding="utf-8")
-    return report
 
 
 def _clean(value: Any) -> Any:
