@@ -4,7 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow fuzz lint bench docs schema pictures slip-data slip-weights slip-report clean
+.PHONY: demo test test-slow fuzz lint bench docs schema pictures slip-data slip-weights slip-report \
+  slip-transfer campaigns clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -59,6 +60,8 @@ pictures: $(STAMP)
 
 SLIP_WEIGHTS := bt_assembly/slip/weights
 SLIP_DETECTORS := heuristic svm random_forest rnn cnn lstm
+# the grasp-model domains of the slip zoo (bt_assembly/slip_study/domains)
+SLIP_DOMAINS := load_ramp bursts vibration disturbed_hold
 
 # the task set is made again when the one in data/task is of an older format than /2 (no
 # pre-push samples)
@@ -67,6 +70,9 @@ slip-data: $(STAMP)
 	$(BIN)/bt-assembly slip generate xarm --out data/xarm --seed 0
 	grep -qs 'bt-assembly-task-slip/2' data/task/manifest.json || \
 	  $(BIN)/bt-assembly slip generate task --out data/task --seed 10000 --episodes 100 --tugs
+	for d in $(SLIP_DOMAINS); do \
+	  $(BIN)/bt-assembly slip generate $$d --out data/$$d --seed 0 || exit 1; \
+	done
 
 # the shipped weights, Model 1 (force input, rel-motion(10)): NAME.* trained on the rig set's
 # training split (split by condition; the plugins' default); NAME_task.* (what
@@ -91,3 +97,17 @@ slip-weights: slip-data
 
 slip-report: slip-data
 	$(BIN)/bt-assembly slip report --rig data/rig --experimental data/xarm --out reports/slip
+
+# the leave-one-domain-out event scores of every configuration and the shipped trees' guards
+# on every domain: reports/slip/transfer.md
+slip-transfer: slip-data
+	$(BIN)/bt-assembly slip transfer --data data --out reports/slip --max-traces 200 \
+	  --windows 10000 --epochs 3
+
+# the 100-episode campaigns the README quotes for the slip guard, summaries and records in
+# reports/campaigns/
+campaigns: $(STAMP)
+	for t in assembly assembly_paper; do \
+	  $(BIN)/bt-assembly eval trees/$$t.yaml --episodes 100 --seed 0 --workers 2 \
+	    --out reports/campaigns/$$t --quiet || exit 1; \
+	done

@@ -9,6 +9,7 @@ from bt_assembly.slip.aggregators import VoteAggregator
 from bt_assembly.slip.decision import GuardDecision
 from bt_assembly.slip_study.events import (
     EARLY_S,
+    GREY_S,
     poisson_upper_95,
     run_decider,
     score_trace,
@@ -81,10 +82,15 @@ def test_declared_latency_distance_and_false_declarations():
 def test_early_declaration_counts_for_the_slip_not_as_false():
     trace = _trace(slip=[(100, 140)])
     declared = np.zeros(trace.n, dtype=bool)
-    declared[100 - int(EARLY_S * 20) + 2] = True
+    declared[100 - round(EARLY_S * 20) + 2] = True
     score = score_trace(declared, trace)
     assert score.events[0].declared and score.events[0].latency_s < 0
     assert score.false_quiet == 0
+    # earlier still (but within GREY_S): neither the slip's nor false
+    declared[:] = False
+    declared[100 - round(GREY_S * 20) + 2] = True
+    score = score_trace(declared, trace)
+    assert not score.events[0].declared and score.false_quiet == 0
 
 
 def test_missed_slip_and_stable_time():

@@ -19,11 +19,12 @@ Slip events (:func:`slip_events`)
 
 Declared, latency, distance
     An event is declared when the decider's output is up at any sample from
-    :data:`EARLY_S` before its onset (a declaration during incipient slip: the campaign's
-    judgement counts the same second as not false) to :data:`TAIL_S` after its end (a window
-    of 20 still sees the slip for 1 s). Its latency is the first such sample's time minus the
-    onset's (negative for an early declaration); its slip distance is how far the object had
-    slid since the onset then.
+    :data:`EARLY_S` (0.25 s) before its onset (a declaration during incipient slip) to
+    :data:`TAIL_S` after its end (a window of 20 still sees the slip for 1 s). A declaration
+    between :data:`GREY_S` (1 s) and :data:`EARLY_S` before an onset is neither the slip's nor
+    false: the campaign's judgement does not call it false, but it is not credited. An event's
+    latency is its first declared sample's time minus the onset's (negative for an early
+    declaration); its slip distance is how far the object had slid since the onset then.
 
 Visible events (:func:`visibility_ratio`)
     Whether the normal force shows the slip at all is measured from the force itself, the
@@ -37,7 +38,7 @@ Visible events (:func:`visibility_ratio`)
 
 False declarations
     A rising edge of the decider's output at a *stable* sample: fed, not slip, outside every
-    event's ``[onset - EARLY_S, end + TAIL_S)`` and outside the same margin around the dropped
+    event's ``[onset - GREY_S, end + TAIL_S)`` and outside the same margin around the dropped
     short runs. Stable time is split into *quiet* (no disturbance in the window of the last
     :data:`~bt_assembly.slip.windows.WINDOW` samples) and *disturbed*; rates are per minute
     of each. A zero count comes with its 95 % upper bound (:func:`poisson_upper_95`).
@@ -59,8 +60,13 @@ from .traces import SAMPLE_RATE_HZ, SlipTrace
 MERGE_GAP_S = 0.5
 #: A slip run (after merging) shorter than this many samples is not an event.
 MIN_EVENT_SAMPLES = 2
-#: A declaration up to this long before an onset is a declaration of that slip, s.
-EARLY_S = 1.0
+#: A declaration up to this long before an onset is a declaration of that slip, s (incipient
+#: slip: the labels' :data:`~bt_assembly.slip_study.labels.INCIPIENT_WINDOW_S`).
+EARLY_S = 0.25
+#: Before an onset, declarations up to this long ahead are neither that slip's nor false, s:
+#: the campaign's judgement does not call them false (a slip began within 1 s), but a
+#: declaration that early is not credited as a detection either.
+GREY_S = 1.0
 #: A declaration up to this long after a slip ends still counts for it, s (a window's span).
 TAIL_S = 1.0
 #: An event is visible when the force's change over its first second exceeds this many times
@@ -161,7 +167,7 @@ def stable_samples(trace: SlipTrace) -> np.ndarray:
     """True at the samples where a declaration is false (fed, away from every slip run)."""
     stable = np.zeros(trace.n, dtype=bool)
     stable[trace.start:] = True
-    early = round(EARLY_S * SAMPLE_RATE_HZ)
+    early = round(GREY_S * SAMPLE_RATE_HZ)
     tail = round(TAIL_S * SAMPLE_RATE_HZ)
     for a, b in _merged_runs(trace):
         stable[max(0, a - early):min(trace.n, b + tail)] = False

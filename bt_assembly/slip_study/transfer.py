@@ -35,7 +35,7 @@ from ..slip.aggregators import make_aggregator
 from ..slip.decision import GuardDecision
 from ..slip.grasp_normalized import GraspNormalizer
 from ..slip.windows import WINDOW, sliding_windows
-from .events import EventScore, run_decider, score_trace, stable_samples
+from .events import EventScore, disturbed_samples, run_decider, score_trace, stable_samples
 from .traces import SlipTrace
 
 #: Tag kinds for training (see the module docstring).
@@ -61,10 +61,11 @@ class GuardConfig:
         lost_fraction, step_fraction: the guard's direct checks (0: off).
         epochs: training epochs of the neural members.
         stable_quantile: when set, the flag threshold is raised (never lowered) to this
-            quantile of the trained guard's probabilities on the training traces' stable
-            samples (:func:`~bt_assembly.slip_study.events.stable_samples`): a threshold
-            calibrated on stable stretches, so that about ``1 - stable_quantile`` of a stable
-            grasp's windows are flagged on the domains it knows.
+            quantile of the trained guard's probabilities on the training traces' quiet stable
+            samples (:func:`~bt_assembly.slip_study.events.stable_samples`, no disturbance in
+            the window): a threshold calibrated on stable stretches, so that about
+            ``1 - stable_quantile`` of a quiet grasp's windows are flagged on the domains it
+            knows (the median over the domains).
     """
 
     name: str
@@ -224,15 +225,15 @@ def train_guard(config: GuardConfig, domains: Mapping[str, Sequence[SlipTrace]],
 
 def _stable_quantile(guard: TrainedGuard, domains: Mapping[str, Sequence[SlipTrace]],
                      quantile: float) -> float:
-    """The ``quantile`` of the guard's probabilities at the stable samples of ``domains``
-    (every domain weighted alike)."""
+    """The median over ``domains`` of the ``quantile`` of the guard's probabilities at each
+    domain's quiet stable samples."""
     per_domain = []
     for _, traces in sorted(domains.items()):
         values = []
         for trace in traces:
             p = guard.probabilities(trace)
-            stable = stable_samples(trace)[trace.start:]
-            values.append(p[stable & np.isfinite(p)])
+            quiet = (stable_samples(trace) & ~disturbed_samples(trace))[trace.start:]
+            values.append(p[quiet & np.isfinite(p)])
         joined = np.concatenate(values) if values else np.zeros(0)
         if joined.size:
             per_domain.append(float(np.quantile(joined, quantile)))
