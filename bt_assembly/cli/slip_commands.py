@@ -195,10 +195,10 @@ def add_parsers(sub) -> None:
     q.add_argument("--no-trees", action="store_true", help="score no shipped tree")
     q.add_argument("--guard", default="grasp_cnn", metavar="NAME",
                    help="the configuration checked against the targets")
-    q.add_argument("--max-traces", type=non_negative_int, default=600, metavar="N",
-                   help="traces per domain (0: all; default 600)")
-    q.add_argument("--windows", type=positive_int, default=20_000, metavar="N",
-                   help="training windows per domain")
+    q.add_argument("--max-traces", type=non_negative_int, default=200, metavar="N",
+                   help="traces per domain (0: all; default 200)")
+    q.add_argument("--windows", type=positive_int, default=10_000, metavar="N",
+                   help="training windows per domain (default 10,000)")
     q.add_argument("--epochs", type=positive_int, metavar="N",
                    help="epochs of the neural members (default: each configuration's)")
     q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")

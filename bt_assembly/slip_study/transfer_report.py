@@ -38,18 +38,21 @@ TASK_GUARD_CONFIG = GuardConfig("task_guard", (("lstm", "force"), ("lstm", "grad
                                 tagging="rel_motion_5",
                                 aggregator=("vote", {"window": 10, "threshold": 6}),
                                 lost_fraction=0.3, step_fraction=0.22)
-#: The transfer configurations: the force normalized per grasp, "slipping now" tags, a
-#: threshold calibrated on stable stretches, a short vote.
+#: The transfer configurations: the force normalized per grasp (in units of its quiet noise),
+#: "slipping now" tags, a short vote (3 of the last 5 flags); ``grasp_cnn`` flags at a
+#: threshold calibrated on the quiet stable stretches of the training domains (their 99th
+#: percentile), ``grasp_cnn_t50`` at 0.5 (what calibration costs and buys).
 TRANSFER_CONFIGS = (
     GuardConfig("grasp_cnn", (("cnn", "force"),), normalize="noise",
-                aggregator=("vote", {"window": 5, "threshold": 3}), stable_quantile=0.995),
-    GuardConfig("grasp_lstm", (("lstm", "force"),), normalize="noise",
-                aggregator=("vote", {"window": 5, "threshold": 3}), stable_quantile=0.995),
+                aggregator=("vote", {"window": 5, "threshold": 3}), stable_quantile=0.99),
+    GuardConfig("grasp_cnn_t50", (("cnn", "force"),), normalize="noise",
+                aggregator=("vote", {"window": 5, "threshold": 3})),
 )
 #: Every configuration of the report, by name.
 CONFIGS = {c.name: c for c in (*PAPER_CONFIGS, TASK_GUARD_CONFIG, *TRANSFER_CONFIGS)}
 #: The shipped trees whose guards are scored as they ship.
-SHIPPED_TREES = ("trees/assembly.yaml", "trees/assembly_paper.yaml")
+SHIPPED_TREES = tuple(f"trees/assembly{suffix}.yaml" for suffix in (
+    "", "_paper", "_heuristic", "_svm", "_random_forest", "_rnn", "_cnn"))
 
 #: The acceptance targets, per held-out domain: (summary key, bound, "min" or "max").
 TARGETS = (("declared_pct", 95.0, "min"), ("within_0_5s_pct", 90.0, "min"),
@@ -87,7 +90,7 @@ def target_misses(summary: dict[str, Any]) -> list[str]:
 def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
                           configs: Sequence[str] = tuple(CONFIGS), trees: Sequence[str] = (),
                           guard: str | None = None, seed: int = 0,
-                          max_traces: int | None = 600, windows_per_domain: int = 20_000,
+                          max_traces: int | None = 200, windows_per_domain: int = 10_000,
                           epochs: int | None = None,
                           progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the leave-one-domain-out table and score the shipped trees; write the report.
