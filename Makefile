@@ -42,6 +42,8 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_task.py
 	$(BIN)/python bench/bench_vision.py
 	$(BIN)/python bench/bench_slip_stream.py
+	$(BIN)/python bench/bench_slip_guard.py
+	$(BIN)/python bench/bench_slip_domains.py
 
 docs: $(STAMP)
 	$(BIN)/python -m bt_assembly.tree.reference README.md
@@ -94,6 +96,9 @@ slip-weights: slip-data
 	$(BIN)/bt-assembly slip train --detector lstm --train-on task --data data/task \
 	  --tagging rel_motion_5 --input gradient --experimental data/xarm --epochs 20 --seed 0 \
 	  --out $(SLIP_WEIGHTS)/lstm_task_gradient.pt
+	# the grasp-normalized CNN trained on every domain of the zoo (weights: "shipped:zoo")
+	$(BIN)/bt-assembly slip train-zoo --config grasp_cnn --data data --seed 0 \
+	  --out $(SLIP_WEIGHTS)/cnn_zoo.pt
 
 slip-report: slip-data
 	$(BIN)/bt-assembly slip report --rig data/rig --experimental data/xarm --out reports/slip

@@ -1,0 +1,77 @@
+"""Benchmark of a shipped guard's decision per 20 Hz sample: detector, aggregator and checks.
+
+The slip guard's cost in a running tree is one :meth:`GuardDecision.update` per load-cell
+sample (:mod:`bt_assembly.slip.decision`). This times it for the guards of the shipped trees
+(built from the tree files, :func:`bt_assembly.slip_study.tree_guards.tree_guard`) and for the
+zoo-trained, grasp-normalized CNN (``weights: "shipped:zoo"``, 3 of 5 votes), each fed the
+same synthetic grasp stream as ``bench_slip_stream.py`` after its window is full; median, 99th
+percentile and mean of ``--samples`` single calls, torch on one thread. The slip-transfer
+issue's budget: 100 us per sample for the guard's detector.
+
+Run: ``python bench/bench_slip_guard.py [--samples N]``; writes
+``bench/results/slip_guard.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from bench_slip_stream import force_stream, summary
+
+from bt_assembly.slip.aggregators import VoteAggregator
+from bt_assembly.slip.decision import GuardDecision
+from bt_assembly.slip.neural import CnnDetector
+from bt_assembly.slip_study.tree_guards import tree_guard
+
+RESULTS = Path(__file__).resolve().parent / "results" / "slip_guard.json"
+ROOT = Path(__file__).resolve().parents[1]
+BUDGET_US = 100.0
+
+
+def time_decider(decider, samples: np.ndarray, skip: int) -> np.ndarray:
+    """Per-call wall times (s) of ``decider.update`` after ``skip`` samples."""
+    decider.reset()
+    update, clock = decider.update, time.perf_counter_ns
+    spent = np.empty(len(samples))
+    for k, force_n in enumerate(float(f) for f in samples):
+        started = clock()
+        update(force_n)
+        spent[k] = clock() - started
+    return spent[skip:] * 1e-9
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=5000, help="timed samples (5000)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    load = round(os.getloadavg()[0], 2)
+    skip = 100
+    samples = force_stream(skip + args.samples)
+    guards = {tree: tree_guard(ROOT / "trees" / f"{tree}.yaml").make_decider
+              for tree in ("assembly", "assembly_paper")}
+    guards["cnn shipped:zoo, vote 3 of 5"] = lambda: GuardDecision(
+        CnnDetector(weights="shipped:zoo"), VoteAggregator(window=5, threshold=3))
+    rows = []
+    for name, make in guards.items():
+        rows.append({"guard": name, **summary(time_decider(make(), samples, skip))})
+    result = {"load_average": load, "samples": args.samples, "budget_us": BUDGET_US,
+              "torch_threads": torch.get_num_threads(), "guards": rows}
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"guard decision per 20 Hz sample, {args.samples} samples, 1 torch thread, load "
+          f"average {load} (budget {BUDGET_US:g} us)")
+    for row in rows:
+        print(f"{row['guard']:32s} median {row['median_us']:7.1f} us  p99 "
+              f"{row['p99_us']:7.1f} us  mean {row['mean_us']:7.1f} us")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
