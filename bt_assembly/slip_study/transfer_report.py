@@ -169,7 +169,7 @@ def _clean(value: Any) -> Any:
 
 def _cell(summary: dict[str, Any] | None) -> str:
     """``declared % / within 0.5 s % / median ms / false per min quiet, disturbed``."""
-    if not summary or not summary.get("visible_events"):
+    if not summary:
         return "-"
 
     def f(key: str, digits: int = 0, scale: float = 1.0) -> str:
