@@ -90,14 +90,22 @@ def cmd_slip_report(args: argparse.Namespace) -> int:
     build_report(args.rig, args.experimental, args.out, seed=args.seed, epochs=args.epochs,
                  quick=args.quick, progress=None if args.quiet else print,
                  registry=chosen_registry(args))
-    print(f"wrote {args.out}/report.md, report.json and fig6_lstm.png")
+    print(f"wrote {args.out}/report.md, report.json, fig6.png and fig6_lstm.png")
+    if args.zoo is not None:
+        from ..slip_study.transfer_report import SHIPPED_TREES, build_transfer_report
+
+        build_transfer_report(args.zoo, args.out, trees=SHIPPED_TREES, seed=args.seed,
+                              guard="grasp_cnn", epochs=3,
+                              progress=None if args.quiet else print)
+        print(f"wrote {args.out}/transfer.md and transfer.json (leave one domain out)")
     return 0
 
 
 def cmd_slip_transfer(args: argparse.Namespace) -> int:
     from ..slip_study.transfer_report import CONFIGS, SHIPPED_TREES, build_transfer_report
 
-    configs = args.configs.split(",") if args.configs else list(CONFIGS)
+    configs = list(CONFIGS) if args.configs is None else \
+        [name for name in args.configs.split(",") if name and name != "none"]
     unknown = [name for name in configs if name not in CONFIGS]
     if unknown:
         raise UsageError(f"unknown configuration(s) {', '.join(unknown)}; known: "
@@ -182,6 +190,8 @@ def add_parsers(sub) -> None:
     q.add_argument("--quick", action="store_true",
                    help="1 epoch on subsampled windows: a smoke run in about 10 s")
     q.add_argument("--quiet", action="store_true", help="no per-model progress lines")
+    q.add_argument("--zoo", metavar="DIR", help="also the leave-one-domain-out event scores "
+                   "(slip transfer) of the domain sets in DIR (data/NAME)")
     q.set_defaults(func=cmd_slip_report)
 
     q = slip.add_parser("transfer", help="leave-one-domain-out event scores of the guard "
@@ -189,7 +199,8 @@ def add_parsers(sub) -> None:
     q.add_argument("--data", default="data", metavar="DIR",
                    help="the folder with one set per domain (data/rig, data/xarm, ...)")
     q.add_argument("--out", required=True, metavar="DIR")
-    q.add_argument("--configs", metavar="A,B", help="configurations to run (default: all)")
+    q.add_argument("--configs", metavar="A,B", help="configurations to run (default: all; "
+                   "'none': only score the trees)")
     q.add_argument("--tree", action="append", metavar="FILE",
                    help="a tree whose guard is scored as it ships (default: the shipped ones)")
     q.add_argument("--no-trees", action="store_true", help="score no shipped tree")

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import UsageError
 from .events import score_traces
 from .traces import SlipTrace
 from .transfer import GuardConfig, leave_one_domain_out
@@ -111,6 +112,9 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
     say = progress or (lambda text: None)
     started = time.perf_counter()
     full = load_zoo(data_root, missing_ok=True)
+    if not full:
+        raise UsageError(f"{data_root}: no slip domain set found (bt-assembly slip generate "
+                         f"NAME --out {Path(data_root) / 'NAME'}; make slip-data makes them all)")
     zoo = subsample(full, max_traces, seed)
     report: dict[str, Any] = {
         "format": "bt-assembly-slip-transfer/1", "seed": seed, "max_traces": max_traces,
