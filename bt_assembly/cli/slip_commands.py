@@ -95,7 +95,7 @@ def cmd_slip_report(args: argparse.Namespace) -> int:
         from ..slip_study.transfer_report import SHIPPED_TREES, build_transfer_report
 
         build_transfer_report(args.zoo, args.out, trees=SHIPPED_TREES, seed=args.seed,
-                              guard="grasp_cnn", epochs=3,
+                              guard="task_guard", epochs=3,
                               progress=None if args.quiet else print)
         print(f"wrote {args.out}/transfer.md and transfer.json (leave one domain out)")
     return 0
@@ -204,8 +204,9 @@ def add_parsers(sub) -> None:
     q.add_argument("--tree", action="append", metavar="FILE",
                    help="a tree whose guard is scored as it ships (default: the shipped ones)")
     q.add_argument("--no-trees", action="store_true", help="score no shipped tree")
-    q.add_argument("--guard", default="grasp_cnn", metavar="NAME",
-                   help="the configuration checked against the targets")
+    q.add_argument("--guard", default="task_guard", metavar="NAME",
+                   help="the configuration checked against the targets (default task_guard, "
+                   "the configuration of trees/assembly.yaml's guard)")
     q.add_argument("--max-traces", type=non_negative_int, default=200, metavar="N",
                    help="traces per domain (0: all; default 200)")
     q.add_argument("--windows", type=positive_int, default=10_000, metavar="N",
