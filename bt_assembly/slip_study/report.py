@@ -141,9 +141,6 @@ from typing import Any
 import numpy as np
 
 from ..slip.aggregators import aggregate
-from ..slip.classical import RandomForestDetector, SvmDetector
-from ..slip.heuristic import GradientHeuristic
-from ..slip.neural import NeuralDetector
 from ..workers import process_registry
 from .ablation import run_ablation
 from .datasets import load_rig_dataset
@@ -166,6 +163,7 @@ from .training import (
     split_by_condition,
     windowed,
 )
+from .transfer import make_detector
 
 FORMAT = "bt-assembly-slip-report/1"
 #: Training windows per model with ``quick=True``.
@@ -259,18 +257,6 @@ def paper_table2(model: str, trained_on: str) -> dict[str, Any] | None:
     return None
 
 
-def _make(model: str, feature: str, epochs: int, seed: int) -> Any:
-    if model in ("lstm", "rnn", "cnn"):
-        return NeuralDetector(model, feature=feature, epochs=epochs, seed=seed)
-    if model == "svm":
-        return SvmDetector(feature=feature, seed=seed)
-    if model == "random_forest":
-        return RandomForestDetector(feature=feature, seed=seed)
-    if model == "heuristic":
-        return GradientHeuristic()
-    raise ValueError(f"unknown model {model!r}")
-
-
 def _subsample(data: Windowed, limit: int | None, rng: np.random.Generator) -> Windowed:
     if limit is None or len(data.tags) <= limit:
         return data
@@ -350,7 +336,7 @@ def _row(ctx: _Context, *, model: str, label: str, trained_on: str, feature: str
                            "train_windows": len(train.tags), "train_s": None,
                            "error": None, "confusion": {"rig": None, "experimental": None},
                            "cells": {}}
-    detector = _make(model, feature, epochs, ctx.seed)
+    detector = make_detector(model, feature, epochs, ctx.seed)
     # as `slip train` does: rig data is augmented for the learned detectors
     augmentation = RIG_AUGMENTATION if trained_on == "rig" and detector.AUGMENTED_TRAINING \
         else NO_AUGMENTATION

@@ -93,7 +93,14 @@ class GuardConfig:
                 "stable_quantile": self.stable_quantile}
 
 
-def _make(family: str, feature: str, epochs: int, seed: int) -> Any:
+def make_detector(family: str, feature: str, epochs: int, seed: int) -> Any:
+    """A new, untrained detector of ``family`` (``heuristic``, ``svm``, ``random_forest``,
+    ``rnn``, ``cnn``, ``lstm``) on ``feature``, trained with ``epochs`` and ``seed`` where
+    those apply; the classes are imported on first use (torch only for the networks).
+
+    Raises:
+        ValueError: an unknown family.
+    """
     if family in ("lstm", "rnn", "cnn"):
         from ..slip.neural import NeuralDetector
         return NeuralDetector(family, feature=feature, epochs=epochs, seed=seed)
@@ -211,7 +218,7 @@ def train_guard(config: GuardConfig, domains: Mapping[str, Sequence[SlipTrace]],
 
     members = []
     for family, feature in config.members:
-        detector = _make(family, feature, config.epochs, seed)
+        detector = make_detector(family, feature, config.epochs, seed)
         near = getattr(detector, "FIT_LABELS", "tags") == "near_slip"
         detector.fit(*tagged("near_slip" if near else config.tagging))
         detector.threshold = config.threshold
