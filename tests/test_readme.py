@@ -30,3 +30,25 @@ def test_readme_substitution_example_runs():
     result = cli("run", "demo", "--quiet", "--substitute", command.group(2))
     assert result.returncode == 0, result.stderr
     assert "slip declared" not in result.stdout  # the recovery branch never ran
+
+
+def test_slip_transfer_tables_are_the_committed_reports():
+    """Every row of the README's leave-one-domain-out and shipped-trees tables is a row of
+    reports/slip/transfer.md, and every campaign row quoted from reports/campaigns/ agrees
+    with its summary."""
+    import json
+
+    report = (REPO / "reports" / "slip" / "transfer.md").read_text(encoding="utf-8")
+    section = README.split("### Slip detection across domains", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines()
+            if line.startswith("| `") and " / " in line and ("paper_" in line or "grasp_"
+                                                              in line or "trees/" in line
+                                                              or "task_guard" in line)]
+    assert len(rows) >= 16, "the README lost its transfer tables"
+    assert [row for row in rows if row not in report] == []
+    for tree in ("assembly", "assembly_paper"):
+        summary = json.loads((REPO / "reports" / "campaigns" / tree / "summary.json").read_text())
+        row = next(line for line in README.splitlines() if line.startswith(f"| `{tree}` ("))
+        assert f"{summary['successes']} / {summary['episodes']}" in row
+        assert f"| {summary['slips_detected']} / {summary['true_slips']} |" in row
+        assert f"| {summary['false_declarations']} (" in row
