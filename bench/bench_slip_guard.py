@@ -30,7 +30,6 @@ from bt_assembly.slip.neural import CnnDetector
 from bt_assembly.slip_study.tree_guards import tree_guard
 
 RESULTS = Path(__file__).resolve().parent / "results" / "slip_guard.json"
-ROOT = Path(__file__).resolve().parents[1]
 BUDGET_US = 100.0
 
 
@@ -54,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     load = round(os.getloadavg()[0], 2)
     skip = 100
     samples = force_stream(skip + args.samples)
-    guards = {tree: tree_guard(ROOT / "trees" / f"{tree}.yaml").make_decider
+    guards = {tree: tree_guard(tree).make_decider
               for tree in ("assembly", "assembly_paper")}
     guards["cnn shipped:zoo, vote 3 of 5"] = lambda: GuardDecision(
         CnnDetector(weights="shipped:zoo"), VoteAggregator(window=5, threshold=3))

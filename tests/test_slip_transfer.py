@@ -147,3 +147,17 @@ def test_transfer_report_and_train_zoo(small_zoo, tmp_path):
     loaded = NeuralDetector("cnn", weights=str(tmp_path / "cnn_zoo.pt"))
     assert loaded.grasp_normalizer.as_dict() == meta["grasp_normalization"]
     assert set(meta["in_sample_event_scores"]) == {"load_ramp", "vibration", "disturbed_hold"}
+
+
+def test_tree_guard_is_the_trees_own_guard():
+    from bt_assembly.slip.aggregators import VoteAggregator
+    from bt_assembly.slip_study.tree_guards import tree_guard
+
+    paper = tree_guard("assembly_paper")
+    assert paper.detector["name"] == "lstm" and paper.aggregator["params"] == {
+        "window": 10, "threshold": 7}
+    decider = paper.make_decider()
+    assert (decider.lost_fraction, decider.step_fraction) == (0.0, 0.0)
+    assert isinstance(decider.aggregator, VoteAggregator)
+    shipped = tree_guard("trees/assembly.yaml").make_decider()
+    assert (shipped.lost_fraction, shipped.step_fraction) == (0.3, 0.22)

@@ -52,7 +52,8 @@ TRANSFER_CONFIGS = (
 #: Every configuration of the report, by name.
 CONFIGS = {c.name: c for c in (*PAPER_CONFIGS, TASK_GUARD_CONFIG, *TRANSFER_CONFIGS)}
 #: The shipped trees whose guards are scored as they ship.
-SHIPPED_TREES = tuple(f"trees/assembly{suffix}.yaml" for suffix in (
+#: (built-in tree names, or tree files: :func:`bt_assembly.resources.resolve_tree`)
+SHIPPED_TREES = tuple(f"assembly{suffix}" for suffix in (
     "", "_paper", "_heuristic", "_svm", "_random_forest", "_rnn", "_cnn"))
 
 #: The acceptance targets, per held-out domain: (summary key, bound, "min" or "max").

@@ -17,6 +17,7 @@ from typing import Any
 from ..behaviours.slip_guard import SlipGuard
 from ..errors import UsageError
 from ..plugins import load_registry
+from ..resources import resolve_tree
 from ..runner import instantiate_plugin
 from ..slip.decision import GuardDecision
 from ..tree.loader import load_tree
@@ -51,14 +52,14 @@ def _nodes(node: NodeSpec) -> Iterator[NodeSpec]:
 
 
 def tree_guard(path: str | Path) -> TreeGuard:
-    """The guard of the tree file ``path``.
+    """The guard of the tree file ``path`` (or of the built-in tree of that name).
 
     Raises:
         UsageError: the tree chooses no slip detector or has no ``slip_guard`` node (and the
             loader's errors for a bad tree file).
     """
     registry = load_registry()
-    spec = load_tree(path, registry)
+    spec = load_tree(resolve_tree(str(path)), registry)
     detectors = spec.plugins.get("slip_detector")
     if not detectors:
         raise UsageError(f"{path}: the tree chooses no slip_detector")
