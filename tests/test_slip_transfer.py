@@ -161,3 +161,12 @@ def test_tree_guard_is_the_trees_own_guard():
     assert isinstance(decider.aggregator, VoteAggregator)
     shipped = tree_guard("trees/assembly.yaml").make_decider()
     assert (shipped.lost_fraction, shipped.step_fraction) == (0.3, 0.22)
+
+
+def test_longer_windows_train_and_stay_blind_for_their_length():
+    domains = {"small": _domain("small", 1.0, 0.005)}
+    config = GuardConfig("svm_w40", (("svm", "force"),), normalize="noise", window=40)
+    guard = train_guard(config, domains)
+    p = guard.probabilities(domains["small"][1])
+    assert np.isnan(p[:39]).all() and np.isfinite(p[39:]).all()
+    assert guard.streaming().window_size == 40

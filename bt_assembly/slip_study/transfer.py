@@ -60,6 +60,9 @@ class GuardConfig:
         threshold: the flag threshold on the (mean) probability.
         lost_fraction, step_fraction: the guard's direct checks (0: off).
         epochs: training epochs of the neural members.
+        window: samples per window (the paper's 20; longer context lets a detector see a
+            disturbance's transient end, at no cost in latency: the window still ends at the
+            latest sample).
         stable_quantile: when set, the flag threshold is raised (never lowered) to this
             quantile of the trained guard's probabilities on the training traces' quiet stable
             samples (:func:`~bt_assembly.slip_study.events.stable_samples`, no disturbance in
@@ -78,6 +81,7 @@ class GuardConfig:
     step_fraction: float = 0.0
     epochs: int = 4
     stable_quantile: float | None = None
+    window: int = WINDOW
 
     def __post_init__(self) -> None:
         if self.tagging not in TRAINING_TAGS:
@@ -90,10 +94,11 @@ class GuardConfig:
                 "aggregator": [self.aggregator[0], dict(self.aggregator[1])],
                 "threshold": self.threshold, "lost_fraction": self.lost_fraction,
                 "step_fraction": self.step_fraction, "epochs": self.epochs,
-                "stable_quantile": self.stable_quantile}
+                "stable_quantile": self.stable_quantile, "window": self.window}
 
 
-def make_detector(family: str, feature: str, epochs: int, seed: int) -> Any:
+def make_detector(family: str, feature: str, epochs: int, seed: int,
+                  window_size: int = WINDOW) -> Any:
     """A new, untrained detector of ``family`` (``heuristic``, ``svm``, ``random_forest``,
     ``rnn``, ``cnn``, ``lstm``) on ``feature``, trained with ``epochs`` and ``seed`` where
     those apply; the classes are imported on first use (torch only for the networks).
@@ -103,16 +108,17 @@ def make_detector(family: str, feature: str, epochs: int, seed: int) -> Any:
     """
     if family in ("lstm", "rnn", "cnn"):
         from ..slip.neural import NeuralDetector
-        return NeuralDetector(family, feature=feature, epochs=epochs, seed=seed)
+        return NeuralDetector(family, feature=feature, epochs=epochs, seed=seed,
+                              window_size=window_size)
     if family == "svm":
         from ..slip.classical import SvmDetector
-        return SvmDetector(feature=feature, seed=seed)
+        return SvmDetector(feature=feature, seed=seed, window_size=window_size)
     if family == "random_forest":
         from ..slip.classical import RandomForestDetector
-        return RandomForestDetector(feature=feature, seed=seed)
+        return RandomForestDetector(feature=feature, seed=seed, window_size=window_size)
     if family == "heuristic":
         from ..slip.heuristic import GradientHeuristic
-        return GradientHeuristic()
+        return GradientHeuristic(window_size=window_size)
     raise ValueError(f"unknown detector family {family!r}")
 
 
@@ -152,14 +158,14 @@ def training_windows(config: GuardConfig, traces: Sequence[SlipTrace], limit: in
     windows, tags = [], []
     for trace in traces:
         stream = _stream(config, trace)
-        if stream.shape[0] < WINDOW:
+        if stream.shape[0] < config.window:
             continue
-        tag = window_tags(trace.slip[trace.start:], tagging or config.tagging)
+        tag = window_tags(trace.slip[trace.start:], tagging or config.tagging, config.window)
         keep = tag >= 0
-        windows.append(sliding_windows(stream, WINDOW, copy=True)[keep])
+        windows.append(sliding_windows(stream, config.window, copy=True)[keep])
         tags.append(tag[keep])
     if not windows:
-        return np.zeros((0, WINDOW)), np.zeros(0, dtype=np.int64)
+        return np.zeros((0, config.window)), np.zeros(0, dtype=np.int64)
     x, y = np.concatenate(windows), np.concatenate(tags)
     if len(y) > limit:
         pick = np.sort(rng.choice(len(y), size=limit, replace=False))
@@ -183,9 +189,10 @@ class TrainedGuard:
         """The mean member probability at every fed sample (NaN while the window fills)."""
         stream = _stream(self.config, trace)
         out = np.full(stream.shape[0], math.nan)
-        if stream.shape[0] >= WINDOW:
-            windows = sliding_windows(stream, WINDOW, copy=True)
-            out[WINDOW - 1:] = np.mean([m.predict_proba(windows) for m in self.members], axis=0)
+        window = self.config.window
+        if stream.shape[0] >= window:
+            windows = sliding_windows(stream, window, copy=True)
+            out[window - 1:] = np.mean([m.predict_proba(windows) for m in self.members], axis=0)
         return out
 
     def streaming(self) -> Any:
@@ -218,7 +225,7 @@ def train_guard(config: GuardConfig, domains: Mapping[str, Sequence[SlipTrace]],
 
     members = []
     for family, feature in config.members:
-        detector = make_detector(family, feature, config.epochs, seed)
+        detector = make_detector(family, feature, config.epochs, seed, config.window)
         near = getattr(detector, "FIT_LABELS", "tags") == "near_slip"
         detector.fit(*tagged("near_slip" if near else config.tagging))
         detector.threshold = config.threshold
