@@ -43,15 +43,12 @@ import numpy as np
 from .scenario import (
     LAST_START_S,
     CaseSpec,
-    draw_mechanics,
+    draw_held_object,
     duration_for,
-    gravity_pose,
     hold_capacity_n,
-    log_uniform,
     quiet_start,
     restick_tilt,
 )
-from .sensor_chain import draw_sensor
 
 NAME = "bursts"
 #: Cases of the default set.
@@ -94,14 +91,9 @@ def _move(rng: np.random.Generator, t0: float, load_n: float, mass_kg: float,
 
 def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
     """One bursts case from its generator (module docstring for the draws)."""
-    slips = bool(rng.random() < 0.65)
-    grip = log_uniform(rng, 0.5, 10.0)
-    mu_s = float(rng.uniform(0.3, 1.2))
-    preload = float(rng.uniform(0.4, 0.85) if slips else rng.uniform(0.1, 0.6))
-    mass, tilt = gravity_pose(rng, preload * 2.0 * mu_s * grip)
-    mech = draw_mechanics(rng, mass_kg=mass, grip_max_n=min(10.0, 2.0 * grip), mu_s=mu_s,
-                          travel_stop_m=float(rng.uniform(5e-3, 40e-3)))
-    sensor = draw_sensor(rng)
+    slips, grip, _, mass, tilt, mech, sensor = draw_held_object(
+        rng, slip_share=0.65, slip_preload=(0.4, 0.85), hold_preload=(0.1, 0.6),
+        travel_m=(5e-3, 40e-3))
     runaway = bool(rng.random() < 0.1)
     if not runaway:
         tilt = restick_tilt(rng, mech, grip, tilt)

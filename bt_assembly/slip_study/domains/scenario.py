@@ -48,7 +48,7 @@ import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -233,6 +233,40 @@ def gravity_pose(rng: np.random.Generator, load_n: float) -> tuple[float, float]
     mass = min(max(mass, 1.02 * load_n / G_M_S2, 0.05), 1.0)
     cos_tilt = min(load_n / (mass * G_M_S2), 1.0)
     return mass, float(math.acos(cos_tilt))
+
+
+class HeldObject(NamedTuple):
+    """What :func:`draw_held_object` draws: whether the case is meant to slip, its grip (N),
+    static friction, the object's mass (kg) and slide-axis tilt (rad), the mechanics and the
+    load cell's chain."""
+
+    slips: bool
+    grip_n: float
+    mu_s: float
+    mass_kg: float
+    tilt_rad: float
+    mech: Mechanics
+    sensor: SensorChain
+
+
+def draw_held_object(rng: np.random.Generator, *, slip_share: float,
+                     slip_preload: tuple[float, float], hold_preload: tuple[float, float],
+                     travel_m: tuple[float, float]) -> HeldObject:
+    """The held object of a bursts or vibration case, in this draw order: whether it slips
+    (``slip_share``), the grip (log-uniform 0.5-10 N), static friction (0.3-1.2), the gravity
+    preload as a share of the hold's capacity (``slip_preload`` or ``hold_preload``), the
+    mass and tilt that give it (:func:`gravity_pose`), the mechanics (a travel stop within
+    ``travel_m``) and the sensor chain."""
+    from .sensor_chain import draw_sensor
+
+    slips = bool(rng.random() < slip_share)
+    grip = log_uniform(rng, 0.5, 10.0)
+    mu_s = float(rng.uniform(0.3, 1.2))
+    preload = float(rng.uniform(*slip_preload) if slips else rng.uniform(*hold_preload))
+    mass, tilt = gravity_pose(rng, preload * 2.0 * mu_s * grip)
+    mech = draw_mechanics(rng, mass_kg=mass, grip_max_n=min(10.0, 2.0 * grip), mu_s=mu_s,
+                          travel_stop_m=float(rng.uniform(*travel_m)))
+    return HeldObject(slips, grip, mu_s, mass, tilt, mech, draw_sensor(rng))
 
 
 def restick_tilt(rng: np.random.Generator, mech: Mechanics, grip_n: float,

@@ -39,15 +39,13 @@ import numpy as np
 from .scenario import (
     LAST_START_S,
     CaseSpec,
-    draw_mechanics,
+    draw_held_object,
     duration_for,
-    gravity_pose,
     hold_capacity_n,
     log_uniform,
     quiet_start,
     restick_tilt,
 )
-from .sensor_chain import draw_sensor
 
 NAME = "vibration"
 #: Cases of the default set.
@@ -60,14 +58,9 @@ MAX_DISPLACEMENT_M = 5e-3
 
 def draw_case(rng: np.random.Generator, case_id: int) -> CaseSpec:
     """One vibration case from its generator (module docstring for the draws)."""
-    slips = bool(rng.random() < 0.55)
-    grip = log_uniform(rng, 0.5, 10.0)
-    mu_s = float(rng.uniform(0.3, 1.2))
-    preload = float(rng.uniform(0.3, 0.8) if slips else rng.uniform(0.05, 0.6))
-    mass, tilt = gravity_pose(rng, preload * 2.0 * mu_s * grip)
-    mech = draw_mechanics(rng, mass_kg=mass, grip_max_n=min(10.0, 2.0 * grip), mu_s=mu_s,
-                          travel_stop_m=float(rng.uniform(10e-3, 40e-3)))
-    sensor = draw_sensor(rng)
+    slips, grip, _, mass, tilt, mech, sensor = draw_held_object(
+        rng, slip_share=0.55, slip_preload=(0.3, 0.8), hold_preload=(0.05, 0.6),
+        travel_m=(10e-3, 40e-3))
     tilt = restick_tilt(rng, mech, grip, tilt)
     capacity = hold_capacity_n(mech, grip)
     gravity = mass * 9.81 * math.cos(tilt)
