@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -323,8 +323,3 @@ def leave_one_domain_out(config: GuardConfig, domains: Mapping[str, Sequence[Sli
         guard = train_guard(config, others, seed=seed, windows_per_domain=windows_per_domain)
         results[name]["held_out"] = score_guard(guard, domains[name]).summary()
     return results
-
-
-def with_name(config: GuardConfig, name: str, **changes: Any) -> GuardConfig:
-    """``config`` renamed, with ``changes`` to its fields."""
-    return replace(config, name=name, **changes)
