@@ -5,8 +5,8 @@ A detector trained on one gripper learns its scales: its grip, its noise floor, 
 moves its reading. On another gripper those are different and the detector fails (the slip
 issue's outside measurement: a third of the slips caught). What does not change is the
 relation between a slip and the grasp's own quiet state. :class:`GraspNormalizer` calibrates on
-the first ``calibration`` samples after each :meth:`~GraspNormalizer.reset` (a guard resets at
-every settled grasp, so they are a quiet hold) and maps every later reading ``f`` to
+the first ``calibration`` samples after each reset of the detector (a guard resets it at every
+settled grasp, so they are a quiet hold) and maps every later reading ``f`` to
 
     ``z = (f - f0) / s``,  ``s = max(noise, level_fraction * |f0|, floor_n)``
 
