@@ -156,20 +156,24 @@ def visibility_ratio(force_n: np.ndarray, onset: int, end: int, first: int = 0) 
                                  float(np.abs(reference - level).max())))
 
 
-def slip_events(trace: SlipTrace) -> list[SlipEvent]:
-    """The trace's slip events (see the module docstring), in time order."""
+def slip_events(trace: SlipTrace, runs: list[tuple[int, int]] | None = None
+                ) -> list[SlipEvent]:
+    """The trace's slip events (see the module docstring), in time order; ``runs``: its
+    merged slip runs when already computed."""
     force = np.asarray(trace.force_n, dtype=float)
     return [SlipEvent(a, b, visibility_ratio(force, a, b, trace.start))
-            for a, b in _merged_runs(trace) if b - a >= MIN_EVENT_SAMPLES]
+            for a, b in (_merged_runs(trace) if runs is None else runs)
+            if b - a >= MIN_EVENT_SAMPLES]
 
 
-def stable_samples(trace: SlipTrace) -> np.ndarray:
-    """True at the samples where a declaration is false (fed, away from every slip run)."""
+def stable_samples(trace: SlipTrace, runs: list[tuple[int, int]] | None = None) -> np.ndarray:
+    """True at the samples where a declaration is false (fed, away from every slip run);
+    ``runs``: the trace's merged slip runs when already computed."""
     stable = np.zeros(trace.n, dtype=bool)
     stable[trace.start:] = True
     early = round(GREY_S * SAMPLE_RATE_HZ)
     tail = round(TAIL_S * SAMPLE_RATE_HZ)
-    for a, b in _merged_runs(trace):
+    for a, b in _merged_runs(trace) if runs is None else runs:
         stable[max(0, a - early):min(trace.n, b + tail)] = False
     return stable
 
@@ -249,7 +253,8 @@ def score_trace(declared: np.ndarray, trace: SlipTrace) -> EventScore:
     early = round(EARLY_S * SAMPLE_RATE_HZ)
     tail = round(TAIL_S * SAMPLE_RATE_HZ)
     score = EventScore(traces=1)
-    for event in slip_events(trace):
+    runs = _merged_runs(trace)  # once: the events and the stable samples both need them
+    for event in slip_events(trace, runs):
         lo, hi = max(trace.start, event.onset - early), min(trace.n, event.end + tail)
         hits = np.flatnonzero(declared[lo:hi])
         hit = int(hits[0]) + lo if hits.size else None
@@ -260,7 +265,7 @@ def score_trace(declared: np.ndarray, trace: SlipTrace) -> EventScore:
             latency_s=float(t[hit] - t[event.onset]) if hit is not None else math.nan,
             distance_m=(abs(float(displacement[hit] - displacement[event.onset]))
                         if hit is not None else math.nan)))
-    stable = stable_samples(trace)
+    stable = stable_samples(trace, runs)
     disturbed = disturbed_samples(trace)
     rising = declared & ~np.concatenate(([False], declared[:-1]))
     score.false_quiet = int(np.count_nonzero(rising & stable & ~disturbed))

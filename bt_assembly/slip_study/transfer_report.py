@@ -136,8 +136,9 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
                                    "wall_s": round(time.perf_counter() - t0, 1)}
         say(f"{name}: done in {time.perf_counter() - t0:.0f} s")
         _write(out_dir, report, started)  # a checkpoint: an interrupted report keeps its rows
+    if trees:
+        from .tree_guards import tree_guard  # the registry and the loader, only when asked
     for tree in trees:
-        from .tree_guards import tree_guard
         shipped = tree_guard(tree)
         scores = {name: score_traces(shipped.make_decider, traces).summary()
                   for name, traces in zoo.items()}
