@@ -105,6 +105,21 @@ def test_save_load_round_trip_gives_identical_predictions(cls, fitted, tmp_path)
                                   detector.predict_proba(windows))
 
 
+@pytest.mark.parametrize("cls", DETECTORS)
+def test_a_weights_files_calibrated_threshold_holds_unless_the_tree_gives_one(cls, fitted,
+                                                                             tmp_path):
+    detector = fitted[cls]
+    path = tmp_path / ("weights.json" if cls is SvmDetector else "weights.npz")
+    detector.threshold = 0.74  # calibrated on stable stretches, as the zoo detector's
+    try:
+        detector.save(path)
+    finally:
+        detector.threshold = 0.5
+    assert cls(weights=str(path)).threshold == 0.74
+    assert cls(weights=str(path), threshold=0.6).threshold == 0.6
+    assert cls().threshold == 0.5  # untrained, none given
+
+
 def test_a_loaded_forest_matches_scikit_learn_without_it(fitted, tmp_path):
     detector = fitted[RandomForestDetector]
     path = tmp_path / "rf.npz"

@@ -64,14 +64,15 @@ def test_bad_construction_is_a_clear_error(members, combine, message):
         EnsembleDetector(members, combine=combine)
 
 
-def test_an_ensemble_is_not_trained_saved_or_loaded():
+def test_an_ensemble_streams_and_is_not_a_trainable_detector(tmp_path):
+    from bt_assembly.protocols import StreamingSlipDetector
+    from bt_assembly.slip_study.training import train_detector
+
     ensemble = EnsembleDetector([BelowDetector()])
-    with pytest.raises(UsageError, match="train each member"):
-        ensemble.fit(np.zeros((1, 3)), np.zeros(1))
-    with pytest.raises(UsageError, match="no weights file"):
-        ensemble.save("x.json")
-    with pytest.raises(UsageError, match="not loaded from a file"):
-        EnsembleDetector.load("x.json")
+    assert isinstance(ensemble, StreamingSlipDetector)
+    assert not any(hasattr(ensemble, name) for name in ("fit", "save", "load"))
+    with pytest.raises(UsageError, match="train each of its members"):
+        train_detector(EnsembleDetector, "ensemble", data=tmp_path, out=tmp_path / "w.pt")
 
 
 def guard_tree(detector: str) -> str:

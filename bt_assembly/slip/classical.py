@@ -52,6 +52,7 @@ import numpy as np
 
 from ..files import MAX_TENSOR_WEIGHTS_BYTES
 from .detector import (
+    DEFAULT_THRESHOLD,
     MAX_INPUT_SCALE,
     MAX_WEIGHT_MAGNITUDE,
     MIN_INPUT_SCALE,
@@ -118,7 +119,7 @@ class SvmDetector(WindowDetector):
         feature: the input feature (``force``, ``normalized_force``, ``gradient``,
             ``normalized_gradient``).
         window_size: samples per window.
-        threshold: flag probability.
+        threshold: flag probability (None: the weights file's, else 0.5).
         c: the SVM's inverse regularization strength (scikit-learn's ``C``).
         max_iter: liblinear's iteration limit.
         seed: seed of the calibration folds.
@@ -128,13 +129,14 @@ class SvmDetector(WindowDetector):
     FORMAT = "bt-assembly-slip-svm/1"
     PARAMS = TRAINED_DETECTOR_PARAMS
 
-    def __init__(self, feature: str = "force", window_size: int = 20, threshold: float = 0.5,
-                 c: float = 1.0, max_iter: int = 5000, seed: int = 0,
-                 weights: str | None = None):
+    def __init__(self, feature: str = "force", window_size: int = 20,
+                 threshold: float | None = None, c: float = 1.0, max_iter: int = 5000,
+                 seed: int = 0, weights: str | None = None):
         check_feature(feature)
         if not c > 0:
             raise ValueError(f"c must be > 0, got {c}")
-        super().__init__(window_size, threshold)
+        super().__init__(window_size,
+                         DEFAULT_THRESHOLD if threshold is None else threshold)
         self.feature = feature
         self.c = float(c)
         self.max_iter = int(max_iter)
@@ -148,7 +150,8 @@ class SvmDetector(WindowDetector):
         weights = resolve_weights(weights, "svm", ".json")
         if weights is not None:
             self._restore(read_weights(weights, self.FORMAT), weights)
-            self.threshold = threshold
+            if threshold is not None:  # else the file's own
+                self.threshold = threshold
 
     # -- training ----------------------------------------------------------------------
 
@@ -268,7 +271,7 @@ class RandomForestDetector(WindowDetector):
         feature: the input feature (``force``, ``normalized_force``, ``gradient``,
             ``normalized_gradient``).
         window_size: samples per window.
-        threshold: flag probability.
+        threshold: flag probability (None: the weights file's, else 0.5).
         n_estimators: trees in the forest.
         max_depth: the trees' depth limit.
         min_samples_leaf: fewest training windows in a leaf.
@@ -283,9 +286,9 @@ class RandomForestDetector(WindowDetector):
     FORMAT = "bt-assembly-slip-rf/1"
     PARAMS = TRAINED_DETECTOR_PARAMS
 
-    def __init__(self, feature: str = "force", window_size: int = 20, threshold: float = 0.5,
-                 n_estimators: int = 50, max_depth: int = 12, min_samples_leaf: int = 1,
-                 seed: int = 0, weights: str | None = None):
+    def __init__(self, feature: str = "force", window_size: int = 20,
+                 threshold: float | None = None, n_estimators: int = 50, max_depth: int = 12,
+                 min_samples_leaf: int = 1, seed: int = 0, weights: str | None = None):
         check_feature(feature)
         for name, value in (("n_estimators", n_estimators), ("max_depth", max_depth),
                             ("min_samples_leaf", min_samples_leaf)):
@@ -294,7 +297,8 @@ class RandomForestDetector(WindowDetector):
         if n_estimators > MAX_FOREST_TREES or max_depth > MAX_TREE_DEPTH:
             raise ValueError(f"at most {MAX_FOREST_TREES} trees of depth {MAX_TREE_DEPTH}, got "
                              f"{n_estimators} of depth {max_depth}")
-        super().__init__(window_size, threshold)
+        super().__init__(window_size,
+                         DEFAULT_THRESHOLD if threshold is None else threshold)
         self.feature = feature
         self.n_estimators = int(n_estimators)
         self.max_depth = int(max_depth)
@@ -306,7 +310,8 @@ class RandomForestDetector(WindowDetector):
         weights = resolve_weights(weights, "random_forest", ".npz")
         if weights is not None:
             self._restore(*_read_npz(weights, self.FORMAT), weights)
-            self.threshold = threshold
+            if threshold is not None:  # else the file's own
+                self.threshold = threshold
 
     # -- training ----------------------------------------------------------------------
 

@@ -49,9 +49,13 @@ from .windows import FEATURE_KINDS, StreamingWindow
 TRAINED_DETECTOR_PARAMS = (
     Param("weights", "str", "Weights file to load; 'shipped' (default): the project's Model-1 "
           "weights; null: untrained.", default="shipped", blackboard=False),
-    Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
+    Param("threshold", "float", "Probability at which a window is flagged; absent: the "
+          "weights file's own (calibrated) threshold, 0.5 untrained.", default=None,
           minimum=0.01, maximum=0.99, blackboard=False),
 )
+
+#: The flag threshold of an untrained detector given none.
+DEFAULT_THRESHOLD = 0.5
 
 
 #: The ``weights`` value that names a detector's shipped default weights.

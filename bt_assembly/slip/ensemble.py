@@ -26,8 +26,8 @@ The runner builds the members from the registry and hands the instances to
 :class:`EnsembleDetector`; in Python, pass detector objects directly. An ensemble is a
 :class:`~bt_assembly.protocols.StreamingSlipDetector` (with ``predict_proba`` for batch
 evaluation), not a :class:`~bt_assembly.protocols.TrainableSlipDetector`: its members are
-trained, each with ``bt-assembly slip train``. Its ``fit``, ``save`` and ``load`` only say so
-(a :class:`~bt_assembly.errors.UsageError` pointing at the members).
+trained, each with ``bt-assembly slip train``, so it has no ``fit``, ``save`` or ``load``
+(``slip train --detector ensemble`` says to train the members).
 """
 
 from __future__ import annotations
@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import UsageError
 from ..protocols import StreamingSlipDetector
 from ..vocabulary.params import REQUIRED, Param
 from .detector import MAX_WINDOW_SIZE
@@ -158,21 +157,6 @@ class EnsembleDetector(StreamingSlipDetector):
     def _combined(self, probabilities: np.ndarray, axis: int) -> Any:
         return probabilities.mean(axis=axis) if self.combine == "mean" \
             else probabilities.max(axis=axis)
-
-    def fit(self, windows: np.ndarray, labels: np.ndarray) -> None:
-        """Refused: an ensemble is trained through its members."""
-        raise UsageError("the ensemble detector is not trained itself: train each member "
-                         "(bt-assembly slip train --detector NAME ...) and list their weights "
-                         "in its 'members'")
-
-    def save(self, path: Any) -> None:
-        """Refused: an ensemble has no weights of its own (its members do)."""
-        raise UsageError("the ensemble detector has no weights file: its members have theirs")
-
-    @classmethod
-    def load(cls, path: Any) -> EnsembleDetector:
-        """Refused: an ensemble is built from its members' choices, not from a file."""
-        raise UsageError("the ensemble detector is not loaded from a file: list its members")
 
     def __repr__(self) -> str:
         return f"EnsembleDetector({len(self.members)} members, combine={self.combine!r})"

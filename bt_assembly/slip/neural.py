@@ -71,6 +71,7 @@ from torch import nn
 
 from ..files import MAX_TENSOR_WEIGHTS_BYTES
 from .detector import (
+    DEFAULT_THRESHOLD,
     MAX_INPUT_SCALE,
     MAX_WEIGHT_MAGNITUDE,
     MIN_INPUT_SCALE,
@@ -141,7 +142,7 @@ class NeuralDetector(WindowDetector):
         feature: the input feature (``force``, ``normalized_force``, ``gradient``,
             ``normalized_gradient``).
         window_size: samples per window.
-        threshold: flag probability.
+        threshold: flag probability (None: the weights file's, else 0.5).
         epochs: training epochs.
         batch_size: training batch size.
         learning_rate: Adam's learning rate.
@@ -155,7 +156,7 @@ class NeuralDetector(WindowDetector):
     PARAMS = TRAINED_DETECTOR_PARAMS
 
     def __init__(self, architecture: str = "lstm", feature: str = "force",
-                 window_size: int = 20, threshold: float = 0.5, epochs: int = 20,
+                 window_size: int = 20, threshold: float | None = None, epochs: int = 20,
                  batch_size: int = 256, learning_rate: float = 2e-3, seed: int = 0,
                  scaling: str = "window", weights: str | None = None):
         if architecture not in ARCHITECTURES:
@@ -164,7 +165,8 @@ class NeuralDetector(WindowDetector):
         check_feature(feature)
         if scaling not in SCALINGS:
             raise ValueError(f"unknown scaling {scaling!r}; known: {', '.join(SCALINGS)}")
-        super().__init__(window_size, threshold)
+        super().__init__(window_size,
+                         DEFAULT_THRESHOLD if threshold is None else threshold)
         self.scaling = scaling
         self.architecture = architecture
         self.feature = feature
@@ -186,7 +188,8 @@ class NeuralDetector(WindowDetector):
                 raise WeightsError(f"{weights}: weights do not match a {architecture} detector "
                                    f"(they are a {payload['architecture']}'s)")
             self._restore(payload)
-            self.threshold = threshold
+            if threshold is not None:  # else the file's own
+                self.threshold = threshold
 
     # -- training ----------------------------------------------------------------------
 
