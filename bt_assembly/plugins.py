@@ -15,6 +15,7 @@ bt-assembly's own. Unset, every installed plugin loads.
 from __future__ import annotations
 
 import importlib.metadata
+import inspect
 import os
 import re
 from collections.abc import Iterable
@@ -273,7 +274,29 @@ def _checked_factory(kind: str, name: str, factory: Any, plugin: str) -> Any:
     declared = getattr(factory, "PARAMS", None)
     if declared is not None and not all(isinstance(p, Param) for p in declared):
         raise RegistrationError(f"{kind} '{name}': PARAMS must be a tuple of bt_assembly.Param")
+    untaken = _untaken(factory, [p.name for p in declared or ()])
+    if untaken:
+        raise RegistrationError(
+            f"{kind} '{name}': PARAMS declares {', '.join(untaken)}, which "
+            f"{getattr(factory, '__name__', factory)!r} does not take as keyword arguments")
     return factory
+
+
+def _untaken(factory: Any, names: list[str]) -> list[str]:
+    """The declared parameter ``names`` that ``factory`` cannot be called with: the tree's
+    parameters are the factory's keyword arguments, so a declaration without its argument
+    would fail only when a tree first uses it (none for a factory taking ``**kwargs``, or one
+    whose signature Python cannot read)."""
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return []
+    parameters = signature.parameters.values()
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters):
+        return []
+    taken = {p.name for p in parameters
+             if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)}
+    return [n for n in names if n not in taken]
 
 
 def _check_declarations(node_type: NodeType) -> None:

@@ -289,6 +289,23 @@ def test_declared_params_must_be_params():
     assert_broken(registry, "slip", "PARAMS must be a tuple of bt_assembly.Param")
 
 
+def test_declared_params_must_be_taken_by_the_factory():
+    class Drifted(FakeSlipDetector):
+        PARAMS = (*FakeSlipDetector.PARAMS,
+                  Param("thresh", "float", "Renamed in __init__, not here.", default=0.5))
+
+    registry = load(("slip", plugin({"drifted": Drifted}, kind="slip_detectors")))
+    assert_broken(registry, "slip", "slip_detectors 'drifted': PARAMS declares thresh, which "
+                  "'Drifted' does not take as keyword arguments")
+
+    class Open(Drifted):
+        def __init__(self, **params):
+            super().__init__()
+
+    assert load(("slip", plugin({"open": Open}, kind="slip_detectors"))).plugins[
+        "slip"].status == "ok"
+
+
 # -- hooks that fail --------------------------------------------------------------------------
 
 
