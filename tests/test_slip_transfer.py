@@ -146,6 +146,7 @@ def test_transfer_report_and_train_zoo(small_zoo, tmp_path):
                               windows_per_domain=400, epochs=1)
     loaded = NeuralDetector("cnn", weights=str(tmp_path / "cnn_zoo.pt"))
     assert loaded.grasp_normalizer.as_dict() == meta["grasp_normalization"]
+    assert loaded.threshold == meta["threshold"]  # the calibrated one, none given
     assert set(meta["in_sample_event_scores"]) == {"load_ramp", "vibration", "disturbed_hold"}
 
 
