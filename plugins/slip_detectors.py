@@ -5,7 +5,7 @@ and ``cnn``, and the ``ensemble`` that combines several of them; the slip-flag a
 tree."""
 
 from bt_assembly import hookimpl
-from bt_assembly.behaviours.slip_guard import SlipGuard
+from bt_assembly.behaviours import slip_guard
 from bt_assembly.slip.aggregators import AGGREGATORS
 from bt_assembly.slip.classical import RandomForestDetector, SvmDetector
 from bt_assembly.slip.ensemble import EnsembleDetector
@@ -32,4 +32,5 @@ def bt_assembly_register_slip_aggregators(register):
 
 @hookimpl
 def bt_assembly_register_nodes(register):
-    register("slip_guard", SlipGuard)
+    for name, node_type in slip_guard.NODE_TYPES:
+        register(name, node_type)

@@ -6,5 +6,6 @@ from bt_assembly.behaviours import gripper, motion, perception
 
 @hookimpl
 def bt_assembly_register_nodes(register):
-    for name, node_type in (*perception.NODE_TYPES, *gripper.NODE_TYPES, *motion.NODE_TYPES):
-        register(name, node_type)
+    for module in (perception, gripper, motion):
+        for name, node_type in module.NODE_TYPES:
+            register(name, node_type)

@@ -12,6 +12,7 @@ from typing import Any
 from py_trees.common import Status
 
 from ..behaviour import Behaviour
+from ..tree.scripted import Scripted
 from ..vocabulary.params import MAX_DURATION_S, Param
 
 logger = logging.getLogger("bt_assembly.tree")
@@ -100,3 +101,9 @@ class Log(Behaviour):
         logger.log(getattr(logging, level.upper()), "%s: %s", self.path, message)
         self.context.record(self.path, "log", message, level=level)
         return Status.SUCCESS
+
+
+#: The node types of this module, ``(name, node type)`` pairs (``scripted``, the leaf that
+#: ``--substitute`` puts in a node's place, is a basic leaf too).
+NODE_TYPES = (("success", Success), ("failure", Failure), ("running", Running), ("wait", Wait),
+              ("log", Log), ("scripted", Scripted))

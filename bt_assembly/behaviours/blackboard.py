@@ -77,3 +77,7 @@ class CheckBlackboard(Behaviour):
             holds = False
         self.feedback_message = f"{key}={value!r} {op} {self.param('value')!r}: {holds}"
         return Status.SUCCESS if holds else Status.FAILURE
+
+
+#: The node types of this module, ``(name, node type)`` pairs.
+NODE_TYPES = (("set_blackboard", SetBlackboard), ("check_blackboard", CheckBlackboard))

@@ -159,4 +159,6 @@ PARALLEL = NodeType(
     """,
 )
 
-NODE_TYPES = (SEQUENCE, SELECTOR, PARALLEL)
+#: The node types of this module, ``(name, node type)`` pairs as every behaviours module has
+#: them (a plugin registers each pair).
+NODE_TYPES = tuple((t.name, t) for t in (SEQUENCE, SELECTOR, PARALLEL))

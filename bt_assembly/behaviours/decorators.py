@@ -164,8 +164,9 @@ FAILURE_IS_RUNNING = _simple("failure_is_running", py_trees.decorators.FailureIs
 SUCCESS_IS_RUNNING = _simple("success_is_running", py_trees.decorators.SuccessIsRunning,
                              "Report a child SUCCESS as RUNNING.")
 
-NODE_TYPES = (
+#: The node types of this module, ``(name, node type)`` pairs.
+NODE_TYPES = tuple((t.name, t) for t in (
     RETRY, REPEAT, TIMEOUT, ONE_SHOT, ETERNAL_GUARD, INVERTER, FAILURE_IS_SUCCESS,
     SUCCESS_IS_FAILURE, RUNNING_IS_FAILURE, RUNNING_IS_SUCCESS, FAILURE_IS_RUNNING,
     SUCCESS_IS_RUNNING,
-)
+))

@@ -316,3 +316,7 @@ class SlipGuard(Behaviour):
         shown = "window filling" if probability != probability else f"p = {probability:.2f}"
         self.feedback_message = f"watching: {shown}"
         return Status.RUNNING
+
+
+#: The node types of this module, ``(name, node type)`` pairs.
+NODE_TYPES = (("slip_guard", SlipGuard),)
