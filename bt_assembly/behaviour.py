@@ -26,7 +26,14 @@ from typing import Any, ClassVar
 import py_trees
 
 from .context import RunContext
-from .vocabulary.params import BlackboardRef, Key, Param, render_template, template_keys
+from .vocabulary.params import (
+    BlackboardRef,
+    Key,
+    Param,
+    render_template,
+    template_keys,
+    type_problem,
+)
 
 
 class ParameterValueError(RuntimeError):
@@ -64,6 +71,8 @@ class Behaviour(py_trees.behaviour.Behaviour):
         for value in params.values():
             if isinstance(value, BlackboardRef):
                 read.add(value.key)
+            elif isinstance(value, list):
+                read.update(item.key for item in value if isinstance(item, BlackboardRef))
         for param in self.PARAMS:
             value = params.get(param.name)
             if param.template and isinstance(value, str):
@@ -73,8 +82,21 @@ class Behaviour(py_trees.behaviour.Behaviour):
         for key in sorted(read - written):
             self.blackboard.register_key(key=key, access=py_trees.common.Access.READ)
 
+    def _list_item(self, name: str, index: int, item: Any) -> Any:
+        """One item of a list parameter, a ``"{key}"`` item read from the blackboard."""
+        if not isinstance(item, BlackboardRef):
+            return item
+        value = self.blackboard.get(item.key)
+        declared = self._declared.get(name)
+        problem = type_problem(declared.items, value) if declared and declared.items else None
+        if problem:
+            raise ParameterValueError(f"parameter '{name}' item {index} read from blackboard "
+                                      f"key '{item.key}' {problem}")
+        return value
+
     def param(self, name: str) -> Any:
-        """The value of parameter ``name``, with a ``"{key}"`` reference read from the blackboard.
+        """The value of parameter ``name``, with a ``"{key}"`` reference (also an item of a list)
+        read from the blackboard.
 
         Raises:
             ParameterValueError: when the referenced blackboard value has the wrong type.
@@ -90,6 +112,8 @@ class Behaviour(py_trees.behaviour.Behaviour):
                         f"parameter '{name}' read from blackboard key '{self.params[name].key}' "
                         f"{problem}"
                     )
+        elif isinstance(value, list) and any(isinstance(v, BlackboardRef) for v in value):
+            value = [self._list_item(name, index, item) for index, item in enumerate(value)]
         elif declared is not None and declared.template and isinstance(value, str):
             keys = template_keys(value)
             value = render_template(value, {k: self.blackboard.get(k) for k in keys})

@@ -133,3 +133,50 @@ def test_yaml_anchors_and_merge_keys_work(registry):
             name: merged
         """)
     assert spec.root.name == "merged" and spec.root.params == {"memory": True}
+
+
+def test_an_unknown_subtree_is_the_one_problem_not_the_keys_it_would_write(registry):
+    # the subtree that would have written 'later' is missing: its reader is not blamed too
+    with pytest.raises(TreeError) as error:
+        load(registry, """\
+            version: 1
+            subtrees:
+              writes_later: {set_blackboard: {key: later, value: 1}}
+            root:
+              sequence:
+                memory: true
+                children:
+                  - subtree: writes_latr
+                  - check_blackboard: {key: later, op: exists}
+            """)
+    assert str(error.value).splitlines() == [
+        "t.yaml:8:18: unknown subtree 'writes_latr' (did you mean 'writes_later'?); available: "
+        "writes_later"]
+
+
+def test_an_unreadable_node_is_named_where_a_key_has_no_writer(registry):
+    with pytest.raises(TreeError) as error:
+        load(registry, """\
+            version: 1
+            root:
+              sequence:
+                memory: true
+                children:
+                  - set_blackbord: {key: later, value: 1}
+                  - check_blackboard: {key: later, op: exists}
+            """)
+    assert "t.yaml:7:33: unknown blackboard key 'later': no initial value in 'blackboard' and " \
+        "no node read here writes it (the node at 6:9 could not be read: the writer may be " \
+        "there)" in str(error.value)
+
+
+def test_an_unused_subtree_is_read_but_its_keys_stay_out_of_the_tree(registry):
+    spec = load(registry, """\
+        version: 1
+        subtrees:
+          later: {check_blackboard: {key: nowhere, op: exists}}
+          base: &base {memory: true, children: [success]}
+        root:
+          sequence: {<<: *base}
+        """)
+    assert spec.root.type == "sequence" and "nowhere" not in spec.written

@@ -52,3 +52,24 @@ def test_slip_transfer_tables_are_the_committed_reports():
         assert f"{summary['successes']} / {summary['episodes']}" in row
         assert f"| {summary['slips_detected']} / {summary['true_slips']} |" in row
         assert f"| {summary['false_declarations']} (" in row
+
+
+def test_the_assembly_sketch_is_the_shipped_tree(registry):
+    """The README's assembly tree (no subtrees, no comments) loads, and is
+    trees/assembly.yaml node for node: the same types and parameters in the same places."""
+    from bt_assembly import load_tree, load_tree_text
+
+    block = re.search(r"## The assembly task\n\n.*?```yaml\n(.*?)```", README, re.S).group(1)
+    sketch = load_tree_text(block, registry, file="README.md")
+    shipped = load_tree(REPO / "trees" / "assembly.yaml", registry)
+
+    def shape(node):
+        return (node.type, node.params,
+                {k: [shape(c) for c in v] for k, v in node.children.items()})
+
+    def choices(spec):
+        chosen = [c for role in sorted(spec.plugins) for c in spec.plugins[role]]
+        return [(c.role, c.name, c.params) for c in [*chosen, spec.scene]]
+
+    assert shape(sketch.root) == shape(shipped.root)
+    assert choices(sketch) == choices(shipped)

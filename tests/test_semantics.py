@@ -174,3 +174,24 @@ def test_check_blackboard_fails_cleanly_on_incomparable_values(run_tree):
                                     blackboard="{a: text}"))
     assert result.outcome == "FAILURE"
     assert result.faults == []
+
+
+def test_templates_take_format_specs_and_show_floats_without_binary_noise(run_tree):
+    text = tree(
+        "{log: {message: 'grip {grip:.1f} N, {grip} N, {firm} N, {who:>6}|'}}",
+        blackboard="{grip: 5.6850000000000005, firm: 14.0, who: black}",
+    )
+    _, records = run_tree(text)
+    events = [e for r in records if r.get("type") == "tick" for e in r["events"]]
+    assert events[0]["message"] == "grip 5.7 N, 5.685 N, 14.0 N,  black|"
+
+
+def test_a_list_item_may_be_a_blackboard_reference(run_tree):
+    text = tree(
+        "{sequence: {memory: true, children: ["
+        "{set_blackboard: {key: pair, value: ['{first}', blue]}},"
+        "{check_blackboard: {key: pair, op: '==', value: [red, blue]}}]}}",
+        blackboard="{first: red}",
+    )
+    result, _ = run_tree(text)
+    assert result.outcome == "SUCCESS"

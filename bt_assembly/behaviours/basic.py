@@ -83,7 +83,8 @@ class Wait(Behaviour):
 class Log(Behaviour):
     """Write a message to the run's console and log, then succeed.
 
-    ``{key}`` placeholders in the message are replaced by blackboard values.
+    ``{key}`` placeholders in the message are replaced by blackboard values, ``{key:spec}`` with
+    a Python format spec (``{grip_n:.1f}``); a float without one shows 12 significant digits.
 
     .. code-block:: yaml
 
@@ -91,7 +92,8 @@ class Log(Behaviour):
     """
 
     PARAMS = (
-        Param("message", "str", "The text; {key} placeholders read the blackboard.", template=True),
+        Param("message", "str", "The text; {key} placeholders read the blackboard, {key:.1f} "
+              "formats a number.", template=True),
         Param("level", "str", "Severity.", default="info", choices=("info", "warning", "error")),
     )
 

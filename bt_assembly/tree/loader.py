@@ -55,10 +55,13 @@ from ..vocabulary.params import (
     KEY_PATTERN,
     MAX_TICK_PERIOD_S,
     MIN_TICK_PERIOD_S,
+    BlackboardRef,
     Param,
     parse_reference,
     template_keys,
+    template_problem,
     type_name,
+    type_problem,
 )
 from .spec import Location, NodeSpec, PluginChoice, TreeSpec
 from .yaml_source import Path as YamlPath
@@ -118,6 +121,14 @@ class _Loader:
     include_roots: tuple[Path, ...] | None = None
     depth: int = 0
     count: int = 0
+    #: the subtrees expanded so far, ``(file, name)``
+    expanded: set[tuple[str, str]] = field(default_factory=set)
+    #: where the nodes that could not be read are (what they write is unknown: a key nobody
+    #: writes may be theirs, and the message says so)
+    unresolved: list[Location] = field(default_factory=list)
+    #: whether a subtree or an include could not be read: a named part of the tree is
+    #: missing, so keys nobody writes are not reported at all (cut at the first cause)
+    missing_part: bool = False
 
     # -- reporting ---------------------------------------------------------------------
 
@@ -291,6 +302,7 @@ class _Loader:
             self.error(document, path, f"subtree cycle: {chain}")
             return None
         self.subtree_stack.append(marker)
+        self.expanded.add(marker)
         try:
             node = self.node(scope, scope.subtrees[name], ("subtrees", name))
         finally:
@@ -312,9 +324,12 @@ class _Loader:
             return None
         self.depth += 1
         try:
-            return self._node(scope, raw, path)
+            node = self._node(scope, raw, path)
         finally:
             self.depth -= 1
+        if node is None:
+            self.unresolved.append(self.location(scope.document, path))
+        return node
 
     def _node(self, scope: _Scope, raw: Any, path: YamlPath) -> NodeSpec | None:
         document = scope.document
@@ -325,10 +340,23 @@ class _Loader:
             params_path = (*path, node_type)
             if params is None:
                 params = {}
-        else:
-            shown = f"a mapping with {len(raw)} keys" if isinstance(raw, dict) else type_name(raw)
+        elif isinstance(raw, dict) and len(raw) > 1:
+            keys = list(raw)
+            shown = ", ".join(f"'{k}'" for k in keys[:4]) + (", ..." if len(keys) > 4 else "")
+            first, second = keys[0], keys[1]
+            hint = ""
+            if first in self.registry.catalogue:
+                if any(p.name == second for p in self.registry.catalogue[first].params):
+                    hint = f": '{second}' is a parameter of '{first}': indent it under '{first}'"
+                elif second in self.registry.catalogue or second in DIRECTIVES:
+                    hint = (f": '{second}' is a node of its own: start a new list item with "
+                            f"'- {second}'")
             self.error(document, path, "a node is a one-key mapping 'type: {parameters}' or a "
-                       f"type name, got {shown}")
+                       f"type name, got a mapping with {len(keys)} keys ({shown}){hint}")
+            return None
+        else:
+            self.error(document, path, "a node is a one-key mapping 'type: {parameters}' or a "
+                       f"type name, got {type_name(raw)}")
             return None
         if node_type == "subtree":
             if isinstance(params, dict):
@@ -341,11 +369,14 @@ class _Loader:
                 self.error(document, params_path, "subtree expects a name or {ref: NAME}")
                 return None
             node = self.expand_subtree(scope, ref, document, params_path)
+            self.missing_part |= node is None
             if node is not None and isinstance(params, dict) and "name" in params:
                 self.rename(node, params["name"], document, (*params_path, "name"))
             return node
         if node_type == "include":
-            return self.include(scope, params, params_path)
+            node = self.include(scope, params, params_path)
+            self.missing_part |= node is None
+            return node
         if node_type not in self.registry.catalogue:
             names = [*self.registry.catalogue.names(), *DIRECTIVES]
             where = (*path, node_type) if isinstance(raw, dict) else path
@@ -354,8 +385,15 @@ class _Loader:
             return None
         spec_type = self.registry.catalogue[node_type]
         if not isinstance(params, dict):
+            children = next((p.name for p in spec_type.params if p.type == "nodes"), None)
+            hint = ""
+            if children and isinstance(params, list):
+                shown = "".join(f"{p.name}: ..., " for p in spec_type.params
+                                if p.required and not p.is_child)
+                hint = (f" (its children go under '{children}': '{node_type}: {{{shown}"
+                        f"{children}: [...]}}')")
             self.error(document, params_path, f"parameters of '{node_type}' must be a mapping, "
-                       f"got {type_name(params)}")
+                       f"got {type_name(params)}{hint}")
             return None
         return self.typed_node(scope, spec_type, params, path, params_path)
 
@@ -454,14 +492,48 @@ class _Loader:
             return reference
         if param.default is None and value is None:
             return None
+        if param.type in ("list", "any") and param.blackboard and isinstance(value, list):
+            value = self.list_references(document, param, value, where, label, spec_type)
+            if value is None:
+                return param.default if not param.required else None
+            if any(isinstance(item, BlackboardRef) for item in value):
+                return value
         problem = param.check(value)
         if problem:
             self.error(document, where, f"parameter '{param.name}' of {label} {problem}")
             return param.default if not param.required else None
         if param.template and isinstance(value, str):
+            problem = template_problem(value)
+            if problem:
+                self.error(document, where, f"parameter '{param.name}' of {label}: {problem}")
             for key in template_keys(value):
                 self.references.append(_Reference(key, document, where, None, spec_type.name))
         return value
+
+    def list_references(self, document: YamlDocument, param: Param, value: list[Any],
+                        where: YamlPath, label: str, spec_type: NodeType) -> list[Any] | None:
+        """A list parameter's items with each ``"{key}"`` item read as a reference (the
+        behaviour reads the key when it runs); the other items are checked here. None when
+        one of them is wrong (reported)."""
+        items: list[Any] = []
+        for index, item in enumerate(value):
+            reference = parse_reference(item)
+            if reference is None:
+                items.append(item)
+                continue
+            self.references.append(_Reference(reference.key, document, (*where, index), None,
+                                              spec_type.name))
+            items.append(reference)
+        if not any(isinstance(item, BlackboardRef) for item in items):
+            return items  # checked whole by the caller
+        for index, item in enumerate(items):
+            problem = None if isinstance(item, BlackboardRef) or param.items is None \
+                else type_problem(param.items, item)
+            if problem:
+                self.error(document, (*where, index), f"parameter '{param.name}' of {label}: "
+                           f"item {index} {problem}")
+                return None
+        return items
 
     # -- plugins and scene ---------------------------------------------------------------
 
@@ -628,10 +700,37 @@ class _Loader:
 
     # -- references ----------------------------------------------------------------------
 
+    def check_unused_subtrees(self, scope: _Scope) -> None:
+        """Validate the subtrees of ``scope`` that the tree never expanded, as if they were: a
+        typo in a subtree kept for later is reported now. What they read and write is left
+        out of the tree's blackboard check (they do not run). Only those that are a node of a
+        known type (a one-key mapping): an entry of another shape may be a YAML anchor's
+        holder that other nodes merge (``base: &base {memory: true, children: [...]}``)."""
+        for name, raw in scope.subtrees.items():
+            if (scope.document.file, name) in self.expanded:
+                continue
+            if not (isinstance(raw, dict) and len(raw) == 1 and (
+                    next(iter(raw)) in self.registry.catalogue or next(iter(raw)) in DIRECTIVES)):
+                continue
+            saved = self.references, self.written, self.unresolved, self.missing_part
+            self.references, self.written, self.unresolved = [], set(self.written), []
+            try:
+                self.expand_subtree(scope, name, scope.document, ("subtrees", name))
+            finally:
+                self.references, self.written, self.unresolved, self.missing_part = saved
+
     def check_references(self) -> None:
         known = set(self.blackboard) | self.written
         for ref in self.references:
-            if ref.key not in known:
+            if ref.key not in known and self.missing_part:
+                continue  # cut at the first cause: the missing part may be its writer
+            if ref.key not in known and self.unresolved:
+                where = ", ".join(f"{u.line}:{u.column}" for u in self.unresolved[:3])
+                self.error(ref.document, ref.path, f"unknown blackboard key '{ref.key}': no "
+                           f"initial value in 'blackboard' and no node read here writes it "
+                           f"(the node{'s' if len(self.unresolved) > 1 else ''} at {where} "
+                           f"could not be read: the writer may be there)")
+            elif ref.key not in known:
                 self.error(ref.document, ref.path, f"unknown blackboard key '{ref.key}'"
                            f"{did_you_mean(ref.key, known)}: no initial value in 'blackboard' "
                            "and no node writes it")
@@ -715,6 +814,8 @@ def load_tree_text(text: str, registry: Registry, *, file: str = "<string>",
         loader.error(document, (), "missing 'root' (the tree's top node)")
     else:
         root = loader.node(scope, data["root"], ("root",))
+    for checked in {id(s): s for s in (scope, *loader.scopes.values())}.values():
+        loader.check_unused_subtrees(checked)
     plugins = loader.plugins(document, data.get("plugins"))
     scene = loader.scene(document, data.get("scene"))
     period = loader.period(document, data.get("tick_period_s"))

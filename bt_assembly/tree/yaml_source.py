@@ -86,6 +86,43 @@ def _position(mark: yaml.Mark | None) -> tuple[int, int]:
     return (mark.line + 1, mark.column + 1) if mark is not None else (1, 1)
 
 
+#: PyYAML's problems, as a tree author would put them (first match wins), by a fragment of the
+#: problem's text: most syntax errors in a hand-written tree are indentation and quoting.
+_EXPLAINED = (
+    ("expected <block end>", "this line's indentation matches no block above it (a list item or "
+     "key indented differently from its siblings?)"),
+    ("did not find expected key", "this line's indentation matches no block above it (a key "
+     "indented differently from its siblings?)"),
+    ("did not find expected '-' indicator", "a list item indented differently from the items "
+     "before it"),
+    ("mapping values are not allowed here", "a ':' where no key can start (a value holding "
+     "': ' that needs quotes, or a key on the line of another's value?)"),
+    ("could not find expected ':'", "a line without ':' inside a mapping (a key missing its "
+     "':'?)"),
+    ("found character '\\t'", "a tab: YAML indents with spaces only"),
+    ("found unexpected end of stream", "the file ends inside an unclosed quote or bracket"),
+    ("expected ',' or ']'", "an unclosed '[', a missing ',' between items, or a value holding "
+     "': ' that needs quotes"),
+    ("expected ',' or '}'", "an unclosed '{', a missing ',' between entries, or a value "
+     "holding ': ' that needs quotes"),
+)
+
+
+def _explained(error: yaml.MarkedYAMLError) -> str:
+    """A YAML syntax error in the tree author's words, PyYAML's own in parentheses, and where
+    the block it broke began."""
+    problem = error.problem or error.context or "invalid YAML"
+    text = next((words for fragment, words in _EXPLAINED if fragment in problem), None)
+    opened = ""
+    if error.context_mark is not None and error.problem_mark is not None \
+            and error.context_mark.line != error.problem_mark.line and error.context:
+        block = error.context
+        for prefix in ("while ", "parsing ", "scanning ", "a "):
+            block = block.removeprefix(prefix)
+        opened = f"; the {block} began at line {error.context_mark.line + 1}"
+    return f"{text} (YAML: {problem}{opened})" if text else f"{problem}{opened}"
+
+
 class _Converter:
     """Turns a composed YAML node graph into plain data, collecting problems as it goes."""
 
@@ -205,8 +242,8 @@ def parse_yaml(text: str, file: str) -> YamlDocument:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as error:
         line, column = _position(error.problem_mark or error.context_mark)
-        problem = error.problem or error.context or "invalid YAML"
-        raise TreeError([Diagnostic(file, line, column, f"YAML syntax error: {problem}")]) from None
+        raise TreeError([Diagnostic(file, line, column,
+                                    f"YAML syntax error: {_explained(error)}")]) from None
     except yaml.reader.ReaderError as error:
         # the reader knows a character offset, not a line: count the lines before it
         breaks = list(_LINE_BREAK.finditer(text, 0, error.position))

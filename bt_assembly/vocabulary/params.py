@@ -33,7 +33,8 @@ MAX_TICK_PERIOD_S = 1.0
 _KEY = r"[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*"
 KEY_PATTERN = re.compile(rf"^{_KEY}$")
 _REFERENCE = re.compile(rf"^\{{({_KEY})\}}$")
-_PLACEHOLDER = re.compile(rf"\{{({_KEY})\}}")
+#: ``{key}`` or ``{key:spec}`` (a Python format spec: ``{grip_n:.1f}``) inside a template
+_PLACEHOLDER = re.compile(rf"\{{({_KEY})(?::([^{{}}]*))?\}}")
 
 
 class _Required:
@@ -65,13 +66,45 @@ def parse_reference(value: Any) -> BlackboardRef | None:
 
 
 def template_keys(text: str) -> list[str]:
-    """The blackboard keys named by ``{key}`` placeholders inside a template string."""
-    return _PLACEHOLDER.findall(text)
+    """The blackboard keys named by ``{key}`` (or ``{key:spec}``) placeholders inside a
+    template string."""
+    return [match.group(1) for match in _PLACEHOLDER.finditer(text)]
+
+
+def template_problem(text: str) -> str | None:
+    """Why a template's format specs cannot work, or None: a ``{key:spec}`` whose spec formats
+    no number and no string (``{grip_n:.1q}``)."""
+    for match in _PLACEHOLDER.finditer(text):
+        spec = match.group(2)
+        if spec is None:
+            continue
+        for sample in (0.5, 1, "text"):
+            try:
+                format(sample, spec)
+                break
+            except (ValueError, TypeError):
+                continue
+        else:
+            return f"placeholder '{match.group(0)}' has a format spec that formats nothing"
+    return None
+
+
+def _rendered(value: Any, spec: str | None) -> str:
+    if spec is not None:
+        try:
+            return format(value, spec)
+        except (ValueError, TypeError):
+            return f"{value}"  # a spec for numbers met a string (or None): shown as it is
+    if isinstance(value, float) and math.isfinite(value):
+        return repr(float(f"{value:.12g}"))  # 5.685, not 5.6850000000000005; 14.0 stays
+    return str(value)
 
 
 def render_template(text: str, values: dict[str, Any]) -> str:
-    """Replace each ``{key}`` placeholder by ``values[key]``."""
-    return _PLACEHOLDER.sub(lambda m: str(values[m.group(1)]), text)
+    """Replace each ``{key}`` placeholder by ``values[key]`` (a float to 12 significant
+    digits, so that binary rounding does not show) and each ``{key:spec}`` by
+    ``format(values[key], spec)``."""
+    return _PLACEHOLDER.sub(lambda m: _rendered(values[m.group(1)], m.group(2)), text)
 
 
 @dataclass(frozen=True)
