@@ -321,7 +321,8 @@ def _check_declarations(node_type: NodeType) -> None:
                                 "parameter for its children")
 
 
-def _allowed_names(spec: str | None, entry_points: Iterable[importlib.metadata.EntryPoint]):
+def _allowed_names(spec: str | None, entry_points: Iterable[importlib.metadata.EntryPoint],
+                   source: str = ENV_VAR):
     if spec is None or spec.strip() in ("", "all"):
         return None
     eps = list(entry_points)
@@ -336,7 +337,7 @@ def _allowed_names(spec: str | None, entry_points: Iterable[importlib.metadata.E
             allowed.add(token)
         else:
             raise UsageError(
-                f"{ENV_VAR} names unknown plugin '{token}'"
+                f"{source} names unknown plugin '{token}'"
                 f"{did_you_mean(token, known | {'builtin'})}; "
                 f"{available(known | {'builtin'})}"
             )
@@ -354,6 +355,7 @@ def load_registry(
     plugins: str | None = None,
     *,
     extra: Iterable[tuple[str, object]] = (),
+    source: str = "the plugin selection",
 ) -> Registry:
     """Load the installed plugins and return the :class:`Registry`.
 
@@ -361,14 +363,16 @@ def load_registry(
         plugins: which plugins to load (see the module docstring); defaults to the
             ``BT_ASSEMBLY_PLUGINS`` environment variable, and to all when that is unset.
         extra: ``(name, plugin)`` pairs registered in addition, in process (tests, notebooks).
+        source: what ``plugins`` came from, for the message naming an unknown plugin (the
+            command line's ``--plugins``; ``BT_ASSEMBLY_PLUGINS`` when it is read).
 
     Raises:
         UsageError: when ``plugins`` names a plugin that is not installed.
     """
     if plugins is None:
-        plugins = os.environ.get(ENV_VAR)
+        plugins, source = os.environ.get(ENV_VAR), ENV_VAR
     entry_points = list(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
-    allowed = _allowed_names(plugins, entry_points)
+    allowed = _allowed_names(plugins, entry_points, source)
     registry = Registry()
     seen: dict[str, str] = {}
     # built-ins first so that their names win a clash with a third party's

@@ -103,7 +103,7 @@ def test_unknown_plugin_in_option_is_a_clean_error():
     result = cli("--plugins", "builtin,nosuch", "nodes")
     assert result.returncode == 2
     assert result.stderr.startswith(
-        "bt-assembly: error: BT_ASSEMBLY_PLUGINS names unknown plugin 'nosuch'; "
+        "bt-assembly: error: --plugins names unknown plugin 'nosuch'; "
         "available: builtin, core, faults, observers")
     assert "\n" not in result.stderr.strip()
 

@@ -445,7 +445,8 @@ def test_plugin_choice_unknown_param(slip_registry):
     text = tree_with("  slip_detector:\n    name: fake\n    params:\n      threshhold: 0.7\n")
     (problem,) = diagnostics(slip_registry, text)
     assert problem.message == ("unknown parameter 'threshhold' for slip_detector 'fake' "
-                               "(did you mean 'threshold'?)")
+                               "(did you mean 'threshold'?); its parameters: window_size, "
+                               "threshold")
     assert (problem.file, problem.line) == ("t.yaml", 6)
 
 
@@ -498,7 +499,7 @@ def test_unknown_name_in_the_selection():
     with pytest.raises(UsageError) as caught:
         load_registry("builtin,cores")
     message = str(caught.value)
-    assert f"{ENV_VAR} names unknown plugin 'cores' (did you mean 'core'?)" in message
+    assert "the plugin selection names unknown plugin 'cores' (did you mean 'core'?)" in message
     assert re.search(r"available: builtin, core, faults, observers(, \w+)*$", message), message
     assert isinstance(caught.value, BtAssemblyError) and caught.value.exit_code == 2
 
@@ -510,7 +511,7 @@ def test_misspelled_builtin_in_the_selection():
 
 def test_unknown_name_in_the_environment_variable(monkeypatch):
     monkeypatch.setenv(ENV_VAR, "core, nope")
-    with pytest.raises(UsageError, match="unknown plugin 'nope'"):
+    with pytest.raises(UsageError, match=f"^{ENV_VAR} names unknown plugin 'nope'"):
         load_registry()
 
 

@@ -22,7 +22,7 @@ from ..records import writing
 
 def chosen_registry(args: argparse.Namespace) -> Registry:
     """The registry of the plugins ``--plugins`` chose (default: every installed one)."""
-    return load_registry(args.plugins)
+    return load_registry(args.plugins, source="--plugins")
 
 
 def print_error(error: BtAssemblyError, who: str) -> None:

@@ -577,7 +577,8 @@ class _Loader:
                 where = (*params_path, key)
                 if key not in by_name:
                     self.error(document, where, f"unknown parameter '{key}' for {role} '{name}'"
-                               f"{did_you_mean(key, by_name)}", key=True)
+                               f"{did_you_mean(key, by_name)}; its parameters: "
+                               f"{', '.join(by_name) or 'none'}", key=True)
                     continue
                 problem = by_name[key].check(value)
                 if problem:
