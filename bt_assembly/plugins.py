@@ -159,7 +159,21 @@ class Registry:
             label = kind.rstrip("s").replace("_", " ")
             raise UsageError(
                 f"unknown {label} '{name}'{did_you_mean(name, names)}; {available(names)}"
+                f"{self.broken_note()}"
             ) from None
+
+    def broken_note(self) -> str:
+        """``"; broken plugins that may provide it: NAME (REASON), ..."`` for the installed
+        plugins that failed to load (empty when none did): a name they would have registered
+        is unknown because of them, which the message about it should say."""
+        broken = [(name, info.error) for name, info in sorted(self.plugins.items())
+                  if info.status == "broken"]
+        if not broken:
+            return ""
+        shown = ", ".join(f"'{name}' ({error[:120]})" for name, error in broken[:3])
+        more = f" and {len(broken) - 3} more" if len(broken) > 3 else ""
+        return f"; broken plugin{'s' if len(broken) > 1 else ''} that may provide it: " \
+               f"{shown}{more} (bt-assembly plugins)"
 
     def default_instance(self, role: str) -> Any:
         """A new instance, with default parameters, of the plugin that ``role`` gets when the
@@ -196,6 +210,7 @@ class Registry:
                 f"unknown hook '{hook}'{did_you_mean(hook, hooks)}" for hook in unknown))
             return
         staged: list[Registration] = []
+        hook_name = "its hooks"
         try:
             for kind, hook_name in KINDS.items():
                 hook = getattr(self.manager.hook, hook_name)
@@ -209,7 +224,8 @@ class Registry:
             self._mark_broken(info, str(error))
             return
         except Exception as error:  # a plugin's bug must never take the host down
-            self._mark_broken(info, f"{type(error).__name__} while registering: {error}")
+            self._mark_broken(info, f"{type(error).__name__} in {hook_name} while "
+                              f"registering: {error}")
             return
         for registration in staged:
             self.entries[registration.kind][registration.name] = registration

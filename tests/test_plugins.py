@@ -309,6 +309,21 @@ def test_declared_params_must_be_taken_by_the_factory():
 # -- hooks that fail --------------------------------------------------------------------------
 
 
+def test_a_broken_plugin_is_named_where_what_it_would_provide_is_missing():
+    def explode(register):
+        raise ImportError("No module named 'forcelib'")
+
+    bad = types.SimpleNamespace(bt_assembly_register_nodes=hookimpl(explode))
+    registry = load(("forces", bad))
+    problems = [d.message for d in diagnostics(
+        registry, "version: 1\nroot: {wait_for_force: {}}\n")]
+    assert problems == ["unknown node type 'wait_for_force'; broken plugin that may provide "
+                        "it: 'forces' (ImportError in bt_assembly_register_nodes while "
+                        "registering: No module named 'forcelib') (bt-assembly plugins)"]
+    with pytest.raises(UsageError, match="broken plugin that may provide it: 'forces'"):
+        registry.get("slip_detectors", "force_drop")
+
+
 def test_hook_that_raises_is_contained():
     def explode(register):
         register("tally", Tally)
@@ -317,7 +332,8 @@ def test_hook_that_raises_is_contained():
     bad = types.SimpleNamespace(bt_assembly_register_nodes=hookimpl(explode))
     good = plugin({"fake": FakeSlipDetector}, kind="slip_detectors")
     registry = load(("bad", bad), ("good", good))
-    error = assert_broken(registry, "bad", "RuntimeError while registering: boom")
+    error = assert_broken(registry, "bad",
+                          "RuntimeError in bt_assembly_register_nodes while registering: boom")
     assert "\n" not in error  # one line per problem
     assert "tally" not in registry.catalogue
     assert registry.names("nodes") == load().names("nodes")

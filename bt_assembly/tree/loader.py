@@ -381,7 +381,8 @@ class _Loader:
             names = [*self.registry.catalogue.names(), *DIRECTIVES]
             where = (*path, node_type) if isinstance(raw, dict) else path
             self.error(document, where, f"unknown node type '{node_type}'"
-                       f"{did_you_mean(node_type, names)}", key=isinstance(raw, dict))
+                       f"{did_you_mean(node_type, names)}{self.registry.broken_note()}",
+                       key=isinstance(raw, dict))
             return None
         spec_type = self.registry.catalogue[node_type]
         if not isinstance(params, dict):
