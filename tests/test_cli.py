@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import textwrap
 
 import jsonschema
@@ -207,3 +208,30 @@ def test_plot_to_an_unwritable_out_is_a_clean_error(tmp_path, capsys):
     assert main(["plot", str(log), "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err == f"bt-assembly: error: {tmp_path}: cannot write: " \
         "Is a directory\n"
+
+
+def test_nodes_lists_every_plugin_kind_with_its_parameters():
+    result = cli("nodes", "--kind", "slip_detectors")
+    assert result.returncode == 0, result.stderr
+    assert "heuristic  [slip_detectors, slip_detectors]" in result.stdout
+    assert "    factor: float, default 3.0 -- Threshold as a multiple" in result.stdout
+    scenes = json.loads(cli("nodes", "--kind", "scenes", "--json").stdout)
+    assembly = next(s for s in scenes if s["name"] == "assembly")
+    assert {"name": "randomize", "type": "bool", "required": False, "default": True,
+            "description": "Randomize friction and mass on reset.",
+            "blackboard": False} in assembly["params"]
+    assert cli("nodes", "--kind", "nope").returncode == 2
+
+
+def test_a_reader_that_stops_early_gets_no_traceback():
+    import subprocess
+
+    process = subprocess.Popen([sys.executable, "-m", "bt_assembly", "nodes", "--kind",
+                                "slip_detectors"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, env={**os.environ,
+                                                            "BT_ASSEMBLY_PLUGINS": "builtin"})
+    process.stdout.read(10)
+    process.stdout.close()  # as `| head -c 10` does
+    stderr = process.stderr.read().decode()
+    assert process.wait(timeout=60) in (0, 141)
+    assert "Traceback" not in stderr and "BrokenPipeError" not in stderr

@@ -82,7 +82,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_nodes(args: argparse.Namespace) -> int:
-    catalogue = chosen_registry(args).catalogue
+    registry = chosen_registry(args)
+    if args.kind != "nodes":
+        return _print_plugins_of(registry, args.kind, args.json or args.markdown)
+    catalogue = registry.catalogue
     if args.json:
         print(json.dumps([t.to_dict() for t in catalogue], indent=2))
     elif args.markdown:
@@ -92,11 +95,30 @@ def cmd_nodes(args: argparse.Namespace) -> int:
             print(f"{node_type.name}  [{node_type.kind.value}, {node_type.plugin}]  "
                   f"{node_type.summary}")
             for p in node_type.params:
-                default = "required" if p.required else f"default {json.dumps(p.default)}"
-                print(f"    {p.name}: {p.describe_type()}, {default} -- {p.description}")
+                print(f"    {p.describe()}")
             for label, keys in (("reads", node_type.reads), ("writes", node_type.writes)):
                 for key in keys:
                     print(f"    {label} {key.describe()} -- {key.description}")
+    return 0
+
+
+def _print_plugins_of(registry: Registry, kind: str, as_json: bool) -> int:
+    """``nodes --kind KIND``: each plugin of ``kind`` with the parameters a tree file may give
+    it (``params:`` of its choice in ``plugins:``, ``scene:`` or ``faults:``)."""
+    entries = [registry.get(kind, name) for name in registry.names(kind)]
+    if as_json:
+        print(json.dumps([{"name": e.name, "kind": kind, "plugin": e.plugin,
+                           "summary": e.summary,
+                           "params": None if e.params is None else [p.to_dict()
+                                                                    for p in e.params]}
+                          for e in entries], indent=2))
+        return 0
+    for entry in entries:
+        print(f"{entry.name}  [{kind}, {entry.plugin}]  {entry.summary}")
+        if entry.params is None:
+            print("    (declares no parameters: they are not checked before it starts)")
+        for p in entry.params or ():
+            print(f"    {p.describe()}")
     return 0
 
 
@@ -196,7 +218,12 @@ def add_parsers(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="print problems only")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("nodes", help="list the node types with their parameters")
+    p = sub.add_parser("nodes", help="list the node types (or another plugin kind) with their "
+                                     "parameters")
+    p.add_argument("--kind", choices=KINDS, default="nodes",
+                   help="what to list: node types (default), or the plugins of another kind "
+                        "(slip_detectors, slip_aggregators, block_detectors for vision, scenes, "
+                        "observers, faults) with the parameters a tree file may give them")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--json", action="store_true", help="machine-readable")
     group.add_argument("--markdown", action="store_true", help="the README's reference section")

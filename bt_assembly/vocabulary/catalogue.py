@@ -101,17 +101,7 @@ class NodeType:
             "plugin": self.plugin,
             "summary": self.summary,
             "description": inspect.cleandoc(self.description),
-            "params": [
-                {
-                    "name": p.name,
-                    "type": p.describe_type(),
-                    "required": p.required,
-                    "default": None if p.required else p.default,
-                    "description": p.description,
-                    "blackboard": p.blackboard,
-                }
-                for p in self.params
-            ],
+            "params": [p.to_dict() for p in self.params],
             "reads": [{"key": k.describe(), "description": k.description} for k in self.reads],
             "writes": [{"key": k.describe(), "description": k.description} for k in self.writes],
         }

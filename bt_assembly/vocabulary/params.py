@@ -8,6 +8,7 @@ behaviours read their values through them. A parameter given as ``"{key}"`` is a
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import dataclass
@@ -164,6 +165,17 @@ class Param:
             if self.maximum is not None and value > self.maximum:
                 return f"must be <= {self.maximum}, got {value!r}"
         return None
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready description (``bt-assembly nodes --json``)."""
+        return {"name": self.name, "type": self.describe_type(), "required": self.required,
+                "default": None if self.required else self.default,
+                "description": self.description, "blackboard": self.blackboard}
+
+    def describe(self) -> str:
+        """One line for the catalogue: ``name: type, default D -- description``."""
+        default = "required" if self.required else f"default {json.dumps(self.default)}"
+        return f"{self.name}: {self.describe_type()}, {default} -- {self.description}"
 
     def describe_type(self) -> str:
         """The type as shown to users, e.g. ``list[str]`` or ``str (one of 'a', 'b')``."""
