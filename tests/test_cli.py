@@ -87,6 +87,20 @@ def test_schema_accepts_the_builtin_trees_and_rejects_bad_types(tmp_path, capsys
     assert list(validator.iter_errors(bad))
     unknown = {"version": 1, "root": {"sequense": {"memory": True, "children": ["success"]}}}
     assert list(validator.iter_errors(unknown))
+    # a plugin's parameters are its own: a typo in them, or a wrong type, is caught too
+    for plugins in ({"slip_detector": {"name": "heuristic", "params": {"thresh": 3}}},
+                    {"slip_aggregator": {"name": "vote", "params": {"window": "ten"}}},
+                    {"observers": [{"name": "jsonl", "params": {}}]}):  # path is required
+        assert list(validator.iter_errors({"version": 1, "plugins": plugins, "root": "success"}))
+    faulty = {"version": 1, "root": "success",
+              "faults": [{"load_cell_stuck": {"when": "slip_guard_active", "after": 1.0}}]}
+    assert list(validator.iter_errors(faulty))
+    good = {"version": 1, "root": "success", "scene": {"name": "assembly", "params": {
+        "randomize": False}}, "plugins": {"slip_detector": {"name": "heuristic", "params": {
+            "factor": 2.5, "calibration": "per_grasp"}}},
+        "faults": [{"load_cell_stuck": {"when": "slip_guard_active", "after_s": 1.0}},
+                   "camera_black"]}
+    assert not list(validator.iter_errors(good))
 
 
 def test_plugins_lists_builtins(capsys):

@@ -11,6 +11,7 @@ subtree names, include cycles) need ``bt-assembly validate``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from ..plugins import ROLES, Registry
@@ -75,10 +76,44 @@ def node_schema(node_type: NodeType) -> dict[str, Any]:
     }
 
 
-def _choice(names: list[str]) -> dict[str, Any]:
-    name = {"type": "string", "enum": names} if names else {"type": "string"}
-    return {"anyOf": [name, {"type": "object", "properties": {"name": name, "params": {
-        "type": "object"}}, "required": ["name"], "additionalProperties": False}]}
+def _plugin_params(declared: tuple[Param, ...] | None) -> dict[str, Any]:
+    """The schema of a plugin's ``params``: its declared parameters (no blackboard references:
+    a plugin is built before the tree runs), or any mapping when it declares none."""
+    if declared is None:
+        return {"type": ["object", "null"]}
+    body: dict[str, Any] = {
+        "type": "object", "additionalProperties": False,
+        "properties": {p.name: param_schema(replace(p, blackboard=False)) for p in declared}}
+    required = [p.name for p in declared if p.required]
+    if required:
+        body["required"] = required
+        return body
+    return {"anyOf": [body, {"type": "null"}]}
+
+
+def _choice(registry: Registry, kind: str) -> dict[str, Any]:
+    """A plugin choice of ``kind``: a name, or ``{name, params}`` with that plugin's own
+    parameters."""
+    names = registry.names(kind)
+    variants: list[dict[str, Any]] = [
+        {"type": "string", "enum": names} if names else {"type": "string"}]
+    for name in names:
+        variants.append({"type": "object", "properties": {
+            "name": {"const": name},
+            "params": _plugin_params(registry.get(kind, name).params)},
+            "required": ["name"], "additionalProperties": False})
+    return {"anyOf": variants}
+
+
+def _faults(registry: Registry) -> dict[str, Any]:
+    """A ``faults:`` entry: a fault type's name, or ``{type: {params}}``."""
+    names = registry.names("faults")
+    variants: list[dict[str, Any]] = [{"enum": names}]
+    for name in names:
+        params = _plugin_params(registry.get("faults", name).params)
+        variants.append({"type": "object", "properties": {name: params}, "required": [name],
+                         "additionalProperties": False})
+    return {"anyOf": variants}
 
 
 def tree_schema(registry: Registry) -> dict[str, Any]:
@@ -106,7 +141,7 @@ def tree_schema(registry: Registry) -> dict[str, Any]:
     ]
     plugin_roles = {}
     for role, (kind, many) in ROLES.items():
-        choice = _choice(registry.names(kind))
+        choice = _choice(registry, kind)
         plugin_roles[role] = {"type": "array", "items": choice} if many else choice
     return {
         "$schema": "http://json-schema.org/draft-07/schema#",
@@ -119,18 +154,15 @@ def tree_schema(registry: Registry) -> dict[str, Any]:
             "description": {"type": "string"},
             "tick_period_s": {"type": "number", "exclusiveMinimum": 0},
             "scene": {"anyOf": [{"const": "none"}, {"type": "null"},
-                                _choice(registry.names("scenes"))]},
+                                _choice(registry, "scenes")]},
             "plugins": {"type": "object", "properties": plugin_roles,
                         "additionalProperties": False},
             "blackboard": {"type": "object",
                            "propertyNames": {"pattern": KEY_PATTERN.pattern}},
             "subtrees": {"type": "object", "additionalProperties": {"$ref": "#/definitions/node"}},
-            "faults": {"type": "array", "items": {"anyOf": [
-                {"enum": registry.names("faults")},
-                {"type": "object", "minProperties": 1, "maxProperties": 1,
-                 "propertyNames": {"enum": registry.names("faults")},
-                 "additionalProperties": {"type": ["object", "null"]}}]},
-                "description": "Faults to inject while the tree runs (bt_assembly.faults)."},
+            "faults": {"type": "array", "items": _faults(registry),
+                       "description": "Faults to inject while the tree runs "
+                                      "(bt_assembly.faults)."},
             "root": {"$ref": "#/definitions/node"},
         },
         "required": ["version", "root"],
