@@ -249,3 +249,14 @@ def test_a_reader_that_stops_early_gets_no_traceback():
     stderr = process.stderr.read().decode()
     assert process.wait(timeout=60) in (0, 141)
     assert "Traceback" not in stderr and "BrokenPipeError" not in stderr
+
+
+def test_trees_lists_and_shows_the_built_in_trees():
+    listed = cli("trees")
+    assert listed.returncode == 0, listed.stderr
+    assert "assembly_paper  " in listed.stdout and "Rehearse the assembly task" in listed.stdout
+    shown = cli("trees", "show", "assembly")
+    assert shown.stdout == (REPO / "trees" / "assembly.yaml").read_text(encoding="utf-8")
+    missing = cli("trees", "show", "asembly")
+    assert missing.returncode == 2
+    assert "no built-in tree 'asembly' (did you mean 'assembly'?)" in missing.stderr

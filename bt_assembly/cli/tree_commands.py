@@ -13,9 +13,9 @@ import sys
 from typing import Any
 
 from ..console import ConsolePrinter
-from ..errors import BtAssemblyError, Diagnostic, TreeError, UsageError
+from ..errors import BtAssemblyError, Diagnostic, TreeError, UsageError, available
 from ..plugins import KINDS, Registry
-from ..resources import resolve_tree
+from ..resources import builtin_trees, resolve_tree
 from ..runlog import JsonlLog
 from ..runner import Runner
 from ..tree.builder import Substitution
@@ -119,6 +119,25 @@ def _print_plugins_of(registry: Registry, kind: str, as_json: bool) -> int:
             print("    (declares no parameters: they are not checked before it starts)")
         for p in entry.params or ():
             print(f"    {p.describe()}")
+    return 0
+
+
+def cmd_trees(args: argparse.Namespace) -> int:
+    """``trees [list]``: the built-in trees with their descriptions; ``trees show NAME``: one
+    tree file's text (to copy and change: ``include: builtin:NAME`` uses it as it is)."""
+    import yaml
+
+    trees = builtin_trees()
+    if args.action == "show":
+        if not args.name:
+            raise UsageError(f"trees show needs a tree name; {available(trees)}")
+        print(resolve_tree(f"builtin:{args.name}").read_text(encoding="utf-8"), end="")
+        return 0
+    width = max((len(name) for name in trees), default=0)
+    for name, path in trees.items():
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        description = data.get("description", "") if isinstance(data, dict) else ""
+        print(f"{name:<{width}}  {description}")
     return 0
 
 
@@ -228,6 +247,11 @@ def add_parsers(sub) -> None:
     group.add_argument("--json", action="store_true", help="machine-readable")
     group.add_argument("--markdown", action="store_true", help="the README's reference section")
     p.set_defaults(func=cmd_nodes)
+
+    p = sub.add_parser("trees", help="list the built-in trees, or show one's file")
+    p.add_argument("action", nargs="?", choices=("list", "show"), default="list")
+    p.add_argument("name", nargs="?", help="the tree to show")
+    p.set_defaults(func=cmd_trees)
 
     p = sub.add_parser("schema", help="write the JSON Schema of tree files")
     p.add_argument("--out", metavar="FILE", help="write here instead of stdout")

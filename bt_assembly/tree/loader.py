@@ -285,7 +285,11 @@ class _Loader:
         try:
             return _read_tree_text(target, "include")
         except FileRefused as error:
-            self.error(document, path, f"cannot include '{shown}': {error.reason}")
+            stem = Path(shown).stem
+            hint = (f" (the built-in tree is 'include: builtin:{stem}')"
+                    if error.reason == "no such file" and Path(shown).name == f"{stem}.yaml"
+                    and (trees_dir() / f"{stem}.yaml").is_file() else "")
+            self.error(document, path, f"cannot include '{shown}': {error.reason}{hint}")
             return None
 
     # -- nodes ---------------------------------------------------------------------------
