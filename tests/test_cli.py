@@ -278,3 +278,14 @@ def test_draw_writes_the_tree_as_dot(tmp_path):
     assert ("assembly/push_with_recovery", "assembly/push_with_recovery/guarded_push") in edges
     refused = cli("draw", "assembly", "--out", str(tmp_path / "a.jpeg"))
     assert refused.returncode == 2 and "use .dot, .svg, .png or .pdf" in refused.stderr
+
+
+def test_step_shows_each_tick_and_the_blackboard():
+    result = cli("run", "demo", "--step", "--quiet", "--watch", "grip,nowhere", input="\nb\nc\n")
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "-- tick 0  t = 0.00 s  root: RUNNING" in out and "-- tick 1  t = 0.05 s" in out
+    assert "   grip = gentle" in out and "   nowhere = (not set)" in out
+    assert "   back_off_m = 0.08" in out  # b: the whole blackboard
+    assert "-- tick 2 " not in out  # c: ran to the end unpaused
+    assert cli("run", "demo", "--watch", "grip").returncode == 2

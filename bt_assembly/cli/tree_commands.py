@@ -204,17 +204,44 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
-def _stepper(printer: ConsolePrinter):
+#: Longest value text ``--step`` prints for one blackboard key.
+MAX_SHOWN_VALUE = 100
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value, default=str) if not isinstance(value, str) else value
+    return text if len(text) <= MAX_SHOWN_VALUE else text[:MAX_SHOWN_VALUE - 3] + "..."
+
+
+def _stepper(printer: ConsolePrinter, initial: dict[str, Any], watch: list[str]):
+    """``--step``: after each tick a header (tick, time, the root's status), the blackboard
+    keys the tick changed (or the ``--watch`` keys, every tick), then a prompt: Enter for the
+    next tick, ``b`` for the whole blackboard, ``c`` (or Ctrl-D) to run to the end."""
     state = {"on": True}
+    board = dict(initial)
 
     def step(record: dict[str, Any]) -> None:
+        changed = record.get("blackboard", {})
+        board.update(changed)
         if not state["on"]:
             return
-        try:
-            input("[Enter] next tick, Ctrl-D to run to the end ")
-        except EOFError:
-            state["on"] = False
-            printer.print()
+        print(f"-- tick {record.get('tick')}  t = {record.get('time_s', 0.0):.2f} s  "
+              f"root: {record.get('status')}")
+        for key in watch or sorted(changed):
+            print(f"   {key} = {_shown(board[key]) if key in board else '(not set)'}")
+        while True:
+            try:
+                answer = input("[Enter] next tick, b: blackboard, c: run to the end ").strip()
+            except EOFError:
+                answer = "c"
+                printer.print()
+            if answer == "b":
+                for key in sorted(board):
+                    print(f"   {key} = {_shown(board[key])}")
+                continue
+            if answer == "c":
+                state["on"] = False
+            return
 
     return step
 
@@ -231,7 +258,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     observers: list[Any] = [printer, *([log] if log else [])]
     runner = Runner(spec, registry, seed=args.seed, substitutions=substitutions,
                     observers=observers)
-    step = _stepper(printer) if args.step else None
+    if args.watch and not args.step:
+        raise UsageError("--watch needs --step (it prints the keys at each paused tick)")
+    watch = [k.strip() for k in (args.watch or "").split(",") if k.strip()]
+    step = _stepper(printer, spec.blackboard, watch) if args.step else None
     recorder = None
     if args.video:
         from ..video import GifRecorder
@@ -308,7 +338,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--max-ticks", type=non_negative_int, default=10_000, metavar="N",
                    help="stop with exit code 3 after N ticks (default 10000)")
     p.add_argument("--seed", type=non_negative_int, default=0, metavar="N", help="episode seed")
-    p.add_argument("--step", action="store_true", help="wait for Enter between ticks")
+    p.add_argument("--step", action="store_true",
+                   help="pause after every tick: its time, status and changed blackboard keys; "
+                        "Enter: next tick, b: the whole blackboard, c: run to the end")
+    p.add_argument("--watch", metavar="KEYS",
+                   help="with --step: comma-separated blackboard keys printed at every tick")
     p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
     p.add_argument("--video", metavar="FILE.gif",
                    help="film the run from the overview camera (a frame every 0.5 s)")
