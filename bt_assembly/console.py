@@ -46,7 +46,9 @@ class ConsolePrinter:
         self.print(f"tree '{tree['name']}' from {tree['file']} (seed {header['seed']}, "
                    f"{tree['tick_period_s'] * 1000:g} ms per tick)")
         for substitution in header.get("substitutions", []):
-            self.print(f"  substituted {substitution['pattern']} -> {substitution['script']}")
+            writes = substitution.get("writes")
+            self.print(f"  substituted {substitution['pattern']} -> {substitution['script']}"
+                       + (f", writes {', '.join(writes)}" if writes else ""))
 
     def on_tick(self, record: dict[str, Any]) -> None:
         self.statuses.update(record["changed"])

@@ -178,7 +178,8 @@ class Runner:
             "format": FORMAT,
             "version": __version__,
             "seed": self.seed,
-            "substitutions": [{"pattern": s.pattern, "script": s.script}
+            "substitutions": [{"pattern": s.pattern, "script": s.script,
+                               **({"writes": sorted(s.writes)} if s.writes else {})}
                               for s in self.substitutions],
             "tree": self.spec.to_dict(),
             "skeleton": self.tree.skeleton(),

@@ -195,6 +195,38 @@ def test_run_with_substitution_from_the_command_line(tmp_path, capsys):
     assert "matches no node" in capsys.readouterr().err
 
 
+def test_substitutions_from_a_file_write_what_the_replaced_node_would(tmp_path, capsys):
+    path = write(tmp_path, """\
+        version: 1
+        root:
+          sequence:
+            memory: true
+            children:
+              - set_blackboard: {name: find, key: picked, value: nothing}
+              - check_blackboard: {key: picked, op: "==", value: red}
+              - log: {message: "picked {picked}"}
+        """)
+    rules = tmp_path / "rules.yaml"
+    rules.write_text('substitutions:\n'
+                     '  - {pattern: "*/find", script: "running,success", writes: {picked: red}}\n')
+    assert main(["run", str(path), "--quiet"]) == 1  # the real node writes 'nothing'
+    capsys.readouterr()
+    assert main(["run", str(path), "--quiet", "--substitutions", str(rules)]) == 0
+    out = capsys.readouterr().out
+    assert "substituted */find -> running,success, writes picked" in out
+    assert "picked red" in out
+    for text, message in (
+            ("substitutions: [{pattern: x, script: sucess}]\n", "substitution 1: invalid status"),
+            ("substitutions: [{pattern: x, script: success, write: {}}]\n",
+             "substitution 1: unknown key 'write'"),
+            ("substitutions: [{pattern: x, script: success, writes: {'a b': 1}}]\n",
+             "invalid blackboard key 'a b' in 'writes'"),
+            ("[x]\n", "a substitutions file is a mapping with 'substitutions:'")):
+        rules.write_text(text)
+        assert main(["run", str(path), "--quiet", "--substitutions", str(rules)]) == 2
+        assert message in capsys.readouterr().err
+
+
 def test_argument_errors_exit_2_without_traceback():
     result = cli("run", "demo", "--max-ticks", "-4")
     assert result.returncode == 2

@@ -19,7 +19,7 @@ from ..plugins import KINDS, Registry
 from ..resources import builtin_trees, resolve_tree
 from ..runlog import JsonlLog
 from ..runner import Runner
-from ..tree.builder import Substitution
+from ..tree.builder import Substitution, load_substitutions
 from ..tree.loader import load_tree
 from ..tree.reference import markdown
 from ..tree.schema import tree_schema
@@ -251,7 +251,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError("--plot needs --log (the plot is drawn from the run log)")
     registry = chosen_registry(args)
     spec = load_tree(resolve_tree(args.tree), registry)
-    substitutions = [Substitution.parse(s) for s in args.substitute]
+    substitutions = [*(load_substitutions(args.substitutions) if args.substitutions else []),
+                     *(Substitution.parse(s) for s in args.substitute)]
     printer = ConsolePrinter(verbose=args.verbose, quiet=args.quiet, unicode=not args.ascii,
                              color=sys.stdout.isatty())
     log = JsonlLog(args.log) if args.log else None
@@ -348,6 +349,10 @@ def add_parsers(sub) -> None:
                    help="film the run from the overview camera (a frame every 0.5 s)")
     p.add_argument("--plot", metavar="FILE.png",
                    help="with --log: draw the paper's Fig. 9 (force, TCP y, slip flag, phases)")
+    p.add_argument("--substitutions", metavar="FILE",
+                   help="substitution rules from a YAML file (substitutions: [{pattern, "
+                        "script, writes}]); a rule's writes are set on the blackboard each time "
+                        "its scripted leaf succeeds")
     p.add_argument("--substitute", action="append", default=[], metavar="PATTERN=STATUS",
                    help="replace nodes whose path matches the glob by scripted statuses, "
                    "e.g. '*/push=failure,success' (repeatable)")

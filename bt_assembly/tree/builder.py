@@ -5,7 +5,9 @@ Two things happen on the way, both at build time:
 - *Substitution* (``--substitute PATTERN=SCRIPT``, like BehaviorTree.CPP's substitution rules):
   a node whose path matches the glob is replaced, subtree and all, by a
   :class:`~bt_assembly.tree.scripted.Scripted` leaf that plays the given statuses, so a
-  tree's logic can be tested without the simulator.
+  tree's logic can be tested without the simulator; rules from a file
+  (``--substitutions FILE``, :func:`load_substitutions`) may also write the blackboard keys
+  the replaced node would have written.
 - *Fault containment*: every node's ``initialise``, ``update`` and ``terminate`` are guarded, so
   an exception inside a behaviour (a plugin's included) makes that node FAILURE, records the
   node path and the error as a ``fault`` event, and never crashes the runner.
@@ -17,6 +19,7 @@ import fnmatch
 import logging
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import py_trees
@@ -26,18 +29,25 @@ from ..context import RunContext
 from ..errors import UsageError
 from ..plugins import Registry
 from ..vocabulary.catalogue import BuildRequest
+from ..vocabulary.params import KEY_PATTERN
 from .scripted import Scripted, parse_script
 from .spec import NodeSpec, TreeSpec
 
 logger = logging.getLogger("bt_assembly.tree")
 
+#: The largest substitutions file read, in bytes.
+MAX_SUBSTITUTIONS_BYTES = 1_000_000
+
 
 @dataclass
 class Substitution:
-    """Replace nodes whose path matches ``pattern`` (a glob) by a scripted leaf."""
+    """Replace nodes whose path matches ``pattern`` (a glob) by a scripted leaf that plays
+    ``script`` and, each time it returns SUCCESS, writes ``writes`` to the blackboard (what
+    the node it stands in for would have written: ``find_blocks`` writes ``blocks``)."""
 
     pattern: str
     script: str
+    writes: dict[str, Any] = field(default_factory=dict)
     matched: list[str] = field(default_factory=list)
 
     @classmethod
@@ -58,6 +68,64 @@ class Substitution:
 
     def matches(self, path: str) -> bool:
         return fnmatch.fnmatchcase(path, self.pattern)
+
+
+#: The top-level key of a substitutions file (``--substitutions FILE``).
+SUBSTITUTIONS_KEY = "substitutions"
+#: The keys of one rule in it.
+RULE_KEYS = ("pattern", "script", "writes")
+
+
+def load_substitutions(path: str | Path) -> list[Substitution]:
+    """The rules of a substitutions file (YAML, BehaviorTree.CPP's substitution rules as a
+    file)::
+
+        substitutions:
+          - {pattern: "*/find_blocks", script: success, writes: {blocks: {...}}}
+          - {pattern: "*/push", script: "running*2,failure"}
+
+    Raises:
+        UsageError: one line naming the file and the rule (unreadable, not YAML, a rule
+            without a pattern or with a bad script, an invalid blackboard key).
+    """
+    import yaml
+
+    from ..files import FileRefused, read_bounded
+
+    try:
+        text = read_bounded(Path(path), MAX_SUBSTITUTIONS_BYTES, "substitutions file")
+        data = yaml.safe_load(text.decode("utf-8"))
+    except FileRefused as error:
+        raise UsageError(f"{path}: cannot read the substitutions file: {error.reason}") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
+        raise UsageError(f"{path}: not a YAML substitutions file: "
+                         f"{str(error).splitlines()[0]}") from None
+    rules = data.get(SUBSTITUTIONS_KEY) if isinstance(data, dict) else None
+    if not isinstance(rules, list):
+        raise UsageError(f"{path}: a substitutions file is a mapping with "
+                         f"'{SUBSTITUTIONS_KEY}:', a list of rules ({', '.join(RULE_KEYS)})")
+    out = []
+    for index, rule in enumerate(rules):
+        where = f"{path}: substitution {index + 1}"
+        if not isinstance(rule, dict) or not isinstance(rule.get("pattern"), str) \
+                or not isinstance(rule.get("script"), str):
+            raise UsageError(f"{where}: a rule is a mapping with a 'pattern' and a 'script' "
+                             f"(strings)")
+        unknown = [k for k in rule if k not in RULE_KEYS]
+        if unknown:
+            raise UsageError(f"{where}: unknown key '{unknown[0]}'; a rule has "
+                             f"{', '.join(RULE_KEYS)}")
+        writes = rule.get("writes") or {}
+        if not isinstance(writes, dict):
+            raise UsageError(f"{where}: 'writes' maps blackboard keys to values")
+        problems = Scripted.check({"script": rule["script"]})
+        bad = [k for k in writes if not isinstance(k, str) or not KEY_PATTERN.match(k)]
+        if problems or bad:
+            raise UsageError(f"{where}: "
+                             + (problems[0] if problems else f"invalid blackboard key {bad[0]!r}"
+                                " in 'writes'"))
+        out.append(Substitution(rule["pattern"], rule["script"], writes))
+    return out
 
 
 @dataclass
@@ -171,7 +239,7 @@ def build_tree(
         if substitute is not None:
             substitute.matched.append(node.path)
             behaviour = Scripted(name=node.name, params={"script": substitute.script},
-                                 context=context, path=node.path)
+                                 context=context, path=node.path, writes=substitute.writes)
         else:
             child_params = {param: [build(child, depth + 1) for child in group]
                             for param, group in node.children.items()}

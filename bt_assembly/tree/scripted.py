@@ -11,10 +11,10 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from py_trees.common import Status
+from py_trees.common import Access, Status
 
 from ..behaviour import Behaviour
-from ..vocabulary.params import Param
+from ..vocabulary.params import KEY_PATTERN, Param
 
 _STEP = re.compile(r"^(success|failure|running)(?:\*([0-9]+))?$")
 
@@ -59,12 +59,24 @@ class Scripted(Behaviour):
             return [str(error)]
         return []
 
-    def __init__(self, *args: Any, **kwargs: Any):
+    def __init__(self, *args: Any, writes: dict[str, Any] | None = None, **kwargs: Any):
+        """``writes``: blackboard keys and values set each time it returns SUCCESS (a
+        substitution's, standing in for what the replaced node would write; not a tree file's
+        parameter, as the loader could not see those keys written)."""
         super().__init__(*args, **kwargs)
         self.script = parse_script(self.params["script"])
+        bad = [k for k in writes or {} if not isinstance(k, str) or not KEY_PATTERN.match(k)]
+        if bad:
+            raise ValueError(f"writes: invalid blackboard key {bad[0]!r}")
+        self.writes = dict(writes or {})
+        for key in sorted(self.writes):
+            self.blackboard.register_key(key=key, access=Access.WRITE)
         self.played = 0
 
     def update(self) -> Status:
         status = self.script[min(self.played, len(self.script) - 1)]
         self.played += 1
+        if status == Status.SUCCESS:
+            for key, value in self.writes.items():
+                self.blackboard.set(key, value)
         return status
