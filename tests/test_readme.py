@@ -32,6 +32,16 @@ def test_readme_substitution_example_runs():
     assert "slip declared" not in result.stdout  # the recovery branch never ran
 
 
+def test_readme_substitutions_file_runs(tmp_path):
+    block = re.search(r"```yaml\n(substitutions:\n.*?)```", README, re.S).group(1)
+    rules = tmp_path / "rules.yaml"
+    rules.write_text(block)
+    result = cli("run", "demo", "--quiet", "--substitutions", str(rules))
+    assert result.returncode == 0, result.stderr
+    assert "pushing the heavy object with a firm grip" in result.stdout
+    assert "slip declared" not in result.stdout  # the firm grip held the first push
+
+
 def test_slip_transfer_tables_are_the_committed_reports():
     """Every row of the README's leave-one-domain-out and shipped-trees tables is a row of
     reports/slip/transfer.md, and every campaign row quoted from reports/campaigns/ agrees
