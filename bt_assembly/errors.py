@@ -8,8 +8,28 @@ non-zero without a traceback; anything else escaping is a bug in bt-assembly.
 from __future__ import annotations
 
 import difflib
+import os
+import sys
+import traceback
 from collections.abc import Iterable
 from dataclasses import dataclass
+
+#: Set to 1 (or ``bt-assembly --traceback``) to see the full traceback of every contained
+#: fault: a behaviour's exception, a plugin that fails to start or to register, a user error.
+DEBUG_ENV = "BT_ASSEMBLY_DEBUG"
+
+
+def debugging() -> bool:
+    """Whether :data:`DEBUG_ENV` asks for tracebacks."""
+    return os.environ.get(DEBUG_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def print_traceback(error: BaseException, where: str) -> None:
+    """When :func:`debugging`, the full traceback of ``error`` on stderr, headed by
+    ``where`` (what contained it); else nothing."""
+    if debugging():
+        print(f"--- {where}: traceback ({DEBUG_ENV}) ---", file=sys.stderr)
+        traceback.print_exception(error, file=sys.stderr)
 
 
 class BtAssemblyError(Exception):

@@ -26,7 +26,7 @@ import pluggy
 
 from . import hookspecs
 from .behaviour import Behaviour
-from .errors import UsageError, available, did_you_mean
+from .errors import UsageError, available, did_you_mean, print_traceback
 from .protocols import OPTIONAL_METHODS, REQUIRED_METHODS
 from .vocabulary.catalogue import Catalogue, NodeKind, NodeType, leaf_type
 from .vocabulary.params import Key, Param
@@ -224,6 +224,7 @@ class Registry:
             self._mark_broken(info, str(error))
             return
         except Exception as error:  # a plugin's bug must never take the host down
+            print_traceback(error, f"plugin '{name}': {hook_name}")
             self._mark_broken(info, f"{type(error).__name__} in {hook_name} while "
                               f"registering: {error}")
             return

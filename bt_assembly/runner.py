@@ -28,7 +28,7 @@ from py_trees.common import Status
 
 from ._version import __version__
 from .context import RunContext, SimClock
-from .errors import PluginError, UsageError
+from .errors import PluginError, UsageError, print_traceback
 from .plugins import Registry
 from .runlog import FORMAT, json_safe
 from .tree.builder import BuiltTree, Substitution, build_tree
@@ -81,6 +81,7 @@ def instantiate_plugin(registry: Registry, choice: PluginChoice) -> Any:
         return factory(**params)
     except Exception as error:
         plugin = registry.get(choice.kind, choice.name).plugin
+        print_traceback(error, f"{choice.role} '{choice.name}' (plugin '{plugin}')")
         raise PluginError(
             f"{choice.location}: {choice.role} '{choice.name}' (plugin '{plugin}') failed to "
             f"start: {type(error).__name__}: {error}".splitlines()[0]

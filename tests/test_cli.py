@@ -321,3 +321,12 @@ def test_step_shows_each_tick_and_the_blackboard():
     assert "   back_off_m = 0.08" in out  # b: the whole blackboard
     assert "-- tick 2 " not in out  # c: ran to the end unpaused
     assert cli("run", "demo", "--watch", "grip").returncode == 2
+
+
+def test_traceback_switch_shows_where_a_user_error_came_from():
+    quiet = cli("run", "nope.yaml")
+    assert quiet.returncode == 2 and "Traceback" not in quiet.stderr
+    loud = cli("--traceback", "run", "nope.yaml")
+    assert loud.returncode == 2
+    assert "--- bt-assembly: traceback (BT_ASSEMBLY_DEBUG) ---" in loud.stderr
+    assert loud.stderr.strip().splitlines()[-1] == quiet.stderr.strip().splitlines()[-1]

@@ -79,6 +79,23 @@ def test_exception_in_a_behaviour_fails_that_node_and_is_recorded(nodes_registry
     assert f"boom in {phase}" in first["feedback"]["selector/bad"]
 
 
+def test_the_debug_switch_prints_a_contained_faults_traceback(nodes_registry, monkeypatch,
+                                                              capsys):
+    from bt_assembly.errors import DEBUG_ENV
+
+    text = "version: 1\nroot: {explode: {name: bad, phase: update}}\n"
+    monkeypatch.delenv(DEBUG_ENV, raising=False)
+    run(nodes_registry, text)
+    assert "Traceback" not in capsys.readouterr().err
+    monkeypatch.setenv(DEBUG_ENV, "1")
+    result, _ = run(nodes_registry, text)
+    err = capsys.readouterr().err
+    assert result.outcome == "FAILURE"  # still contained
+    assert "--- bad: exception in update: traceback (BT_ASSEMBLY_DEBUG) ---" in err
+    assert "Traceback (most recent call last)" in err and 'raise ValueError("boom in update")' \
+        in err
+
+
 def test_exception_in_terminate_is_recorded_and_the_status_kept(nodes_registry):
     result, _ = run(nodes_registry, "version: 1\nroot: {explode: {phase: terminate}}\n")
     assert result.outcome == "SUCCESS"

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from .._version import __version__
-from ..errors import BtAssemblyError
+from ..errors import DEBUG_ENV, BtAssemblyError, print_traceback
 from . import (
     campaign_commands,
     log_commands,
@@ -34,6 +34,10 @@ def make_parser() -> argparse.ArgumentParser:
         description="Behavior trees for autonomous robot assembly with slip-aware grasping.",
     )
     parser.add_argument("--version", action="version", version=f"bt-assembly {__version__}")
+    parser.add_argument("--traceback", action="store_true",
+                        help=f"print the full traceback of every contained fault (a "
+                        f"behaviour's exception, a plugin that fails, a user error); the same "
+                        f"as {DEBUG_ENV}=1, which campaign workers inherit")
     parser.add_argument("--plugins", metavar="NAMES", default=None,
                         help="comma-separated plugins to load ('builtin' = bt-assembly's own); "
                         "default: $BT_ASSEMBLY_PLUGINS, else all installed")
@@ -62,9 +66,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     _print_anything()
     parser = make_parser()
     args = parser.parse_args(argv)
+    if args.traceback:
+        os.environ[DEBUG_ENV] = "1"
     try:
         return args.func(args)
     except BtAssemblyError as error:
+        print_traceback(error, "bt-assembly")
         print_error(error, "bt-assembly: error")
         return error.exit_code
     except KeyboardInterrupt:

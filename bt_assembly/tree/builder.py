@@ -26,7 +26,7 @@ import py_trees
 from py_trees.common import Status
 
 from ..context import RunContext
-from ..errors import UsageError
+from ..errors import UsageError, print_traceback
 from ..plugins import Registry
 from ..vocabulary.catalogue import BuildRequest
 from ..vocabulary.params import KEY_PATTERN
@@ -172,6 +172,7 @@ def _guard(behaviour: py_trees.behaviour.Behaviour, path: str, context: RunConte
     faulted = [False]
 
     def record(phase: str, error: Exception) -> None:
+        print_traceback(error, f"{path}: exception in {phase}")
         message = f"{type(error).__name__}: {error}".splitlines()[0]
         behaviour.feedback_message = f"fault in {phase}: {message}"
         logger.error("%s: exception in %s: %s", path, phase, message)
