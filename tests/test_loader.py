@@ -180,3 +180,54 @@ def test_an_unused_subtree_is_read_but_its_keys_stay_out_of_the_tree(registry):
           sequence: {<<: *base}
         """)
     assert spec.root.type == "sequence" and "nowhere" not in spec.written
+
+
+def test_subtree_ports_bind_values_and_remap_keys(registry):
+    spec = load(registry, """\
+        version: 1
+        blackboard: {chosen: green}
+        subtrees:
+          announce:
+            sequence:
+              memory: true
+              children:
+                - set_blackboard: {key: last, value: "{color}"}
+                - log: {message: "now {color} ({count:.1f})"}
+        root:
+          sequence:
+            memory: true
+            children:
+              - subtree: {ref: announce, ports: {color: red, count: 2}}
+              - subtree: {ref: announce, name: again, ports: {color: "{chosen}", count: 3}}
+        """)
+    first, second = spec.root.children["children"]
+    (set_first, log_first) = first.children["children"]
+    assert set_first.params["value"] == "red" and log_first.params["message"] == "now red (2.0)"
+    (set_second, log_second) = second.children["children"]
+    assert set_second.params["value"] == BlackboardRef("chosen")  # a remap reads 'chosen'
+    assert log_second.params["message"] == "now {chosen} (3.0)"
+    assert (first.name, second.name) == ("announce", "again")
+
+
+def test_a_port_the_subtree_does_not_have_is_an_error(registry):
+    with pytest.raises(TreeError) as error:
+        load(registry, """\
+            version: 1
+            subtrees:
+              announce: {log: {message: "now {color}"}}
+            root:
+              subtree: {ref: announce, ports: {colour: red}}
+            """)
+    assert str(error.value).splitlines() == [
+        "t.yaml:3:29: unknown blackboard key 'color': no initial value in 'blackboard' and no "
+        "node writes it",
+        "t.yaml:5:36: subtree 'announce' has no port 'colour' (no '{colour}' in it) (did you "
+        "mean 'color'?)"]
+    with pytest.raises(TreeError, match="'ports' maps the subtree's port names"):
+        load(registry, """\
+            version: 1
+            subtrees:
+              announce: {log: {message: "now {color}"}}
+            root:
+              subtree: {ref: announce, ports: [red]}
+            """)

@@ -57,6 +57,7 @@ from ..vocabulary.params import (
     MIN_TICK_PERIOD_S,
     BlackboardRef,
     Param,
+    bind_ports,
     parse_reference,
     template_keys,
     template_problem,
@@ -78,6 +79,8 @@ MAX_TREE_DEPTH = 150
 MAX_TREE_NODES = 20_000
 #: Loader directives: node-like entries expanded at load time, not node types.
 DIRECTIVES = ("subtree", "include")
+#: The parameters of a ``subtree:`` instance.
+SUBTREE_PARAMS = ("ref", "name", "ports")
 #: Set to 1 (or ``true``/``yes``) to let includes reach files outside the tree's folder and the
 #: built-in trees: an environment variable, not an option, so that one setting reaches every
 #: command that loads trees and the campaign's worker processes, which load the tree again.
@@ -294,8 +297,20 @@ class _Loader:
 
     # -- nodes ---------------------------------------------------------------------------
 
+    def ports_ok(self, document: YamlDocument, ports: Any, path: YamlPath) -> bool:
+        """Whether a subtree instance's ``ports`` is a mapping of port names (reported if
+        not)."""
+        if not isinstance(ports, dict):
+            self.error(document, (*path, "ports"), "'ports' maps the subtree's port names to "
+                       f"values or to '{{key}}' remaps, got {type_name(ports)}")
+            return False
+        bad = [k for k in ports if not KEY_PATTERN.match(k) or "/" in k]
+        for key in bad:
+            self.error(document, (*path, "ports", key), f"invalid port name '{key}'", key=True)
+        return not bad
+
     def expand_subtree(self, scope: _Scope, name: str, document: YamlDocument,
-                       path: YamlPath) -> NodeSpec | None:
+                       path: YamlPath, ports: dict[str, Any] | None = None) -> NodeSpec | None:
         if name not in scope.subtrees:
             self.error(document, path, f"unknown subtree '{name}'"
                        f"{did_you_mean(name, scope.subtrees)}; {available(scope.subtrees)}")
@@ -307,8 +322,18 @@ class _Loader:
             return None
         self.subtree_stack.append(marker)
         self.expanded.add(marker)
+        raw = scope.subtrees[name]
+        if ports:
+            used: set[str] = set()
+            raw = bind_ports(raw, ports, used)
+            for port in ports:
+                if port not in used:
+                    self.error(document, (*path, "ports", port), f"subtree '{name}' has no "
+                               f"port '{port}' (no '{{{port}}}' in it)"
+                               f"{did_you_mean(port, _placeholders(scope.subtrees[name]))}",
+                               key=True)
         try:
-            node = self.node(scope, scope.subtrees[name], ("subtrees", name))
+            node = self.node(scope, raw, ("subtrees", name))
         finally:
             self.subtree_stack.pop()
         if node is not None and not node.explicit_name:
@@ -365,14 +390,17 @@ class _Loader:
         if node_type == "subtree":
             if isinstance(params, dict):
                 for key in params:
-                    if key not in ("ref", "name"):
+                    if key not in SUBTREE_PARAMS:
                         self.error(document, (*params_path, key), f"unknown subtree parameter "
-                                   f"'{key}'{did_you_mean(key, ('ref', 'name'))}", key=True)
+                                   f"'{key}'{did_you_mean(key, SUBTREE_PARAMS)}", key=True)
             ref = params.get("ref") if isinstance(params, dict) else params
             if not isinstance(ref, str):
                 self.error(document, params_path, "subtree expects a name or {ref: NAME}")
                 return None
-            node = self.expand_subtree(scope, ref, document, params_path)
+            ports = params.get("ports") if isinstance(params, dict) else None
+            if ports is not None and not self.ports_ok(document, ports, params_path):
+                return None
+            node = self.expand_subtree(scope, ref, document, params_path, ports or {})
             self.missing_part |= node is None
             if node is not None and isinstance(params, dict) and "name" in params:
                 self.rename(node, params["name"], document, (*params_path, "name"))
@@ -747,6 +775,17 @@ class _Loader:
                 if problem:
                     self.error(ref.document, ref.path, f"parameter '{ref.param.name}' of "
                                f"'{ref.node_type}': blackboard key '{ref.key}' {problem}")
+
+
+def _placeholders(value: Any) -> set[str]:
+    """The ``{key}`` names a subtree's data holds (its possible ports)."""
+    if isinstance(value, str):
+        return set(template_keys(value))
+    if isinstance(value, list):
+        return set().union(*(_placeholders(v) for v in value)) if value else set()
+    if isinstance(value, dict):
+        return set().union(*(_placeholders(v) for v in value.values())) if value else set()
+    return set()
 
 
 def _display(path: Path) -> str:

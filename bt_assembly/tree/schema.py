@@ -125,8 +125,10 @@ def tree_schema(registry: Registry) -> dict[str, Any]:
     node_variants += [
         {"type": "object", "properties": {"subtree": {"anyOf": [
             {"type": "string"},
-            {"type": "object", "properties": {"ref": {"type": "string"},
-                                              "name": {"type": "string"}},
+            {"type": "object", "properties": {
+                "ref": {"type": "string"}, "name": {"type": "string"},
+                "ports": {"type": "object", "propertyNames": {"pattern": r"^[A-Za-z_]\w*$"},
+                          "description": "Port name -> value, or '{key}' to remap it."}},
              "required": ["ref"], "additionalProperties": False}]}},
          "required": ["subtree"], "additionalProperties": False,
          "description": "Insert a named subtree of this file."},

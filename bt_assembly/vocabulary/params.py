@@ -101,6 +101,36 @@ def _rendered(value: Any, spec: str | None) -> str:
     return str(value)
 
 
+def bind_ports(value: Any, ports: dict[str, Any], used: set[str]) -> Any:
+    """``value`` (a subtree's plain YAML data) with its ports bound: a string that is exactly
+    ``"{port}"`` becomes the port's value (of any type, or another ``"{key}"``: a remap), and
+    a ``{port}`` (or ``{port:spec}``) placeholder inside a string becomes the value's text (a
+    remap stays a placeholder of the other key). Mapping keys are left alone; the names of the
+    ports met are added to ``used``."""
+    if isinstance(value, str):
+        reference = parse_reference(value)
+        if reference is not None and reference.key in ports:
+            used.add(reference.key)
+            return ports[reference.key]
+
+        def bound(match: re.Match[str]) -> str:
+            key, spec = match.group(1), match.group(2)
+            if key not in ports:
+                return match.group(0)
+            used.add(key)
+            remap = parse_reference(ports[key])
+            if remap is not None:
+                return "{" + remap.key + (f":{spec}" if spec is not None else "") + "}"
+            return _rendered(ports[key], spec)
+
+        return _PLACEHOLDER.sub(bound, value)
+    if isinstance(value, list):
+        return [bind_ports(item, ports, used) for item in value]
+    if isinstance(value, dict):
+        return {key: bind_ports(item, ports, used) for key, item in value.items()}
+    return value
+
+
 def render_template(text: str, values: dict[str, Any]) -> str:
     """Replace each ``{key}`` placeholder by ``values[key]`` (a float to 12 significant
     digits, so that binary rounding does not show) and each ``{key:spec}`` by
