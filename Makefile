@@ -49,7 +49,7 @@ docs: $(STAMP)
 	$(BIN)/python -m bt_assembly.tree.reference README.md
 
 schema: $(STAMP)
-	$(BIN)/bt-assembly schema --out bt-assembly.schema.json
+	$(BIN)/bt-assembly --plugins builtin schema --out bt_assembly/bt-assembly.schema.json
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

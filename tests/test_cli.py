@@ -330,3 +330,16 @@ def test_traceback_switch_shows_where_a_user_error_came_from():
     assert loud.returncode == 2
     assert "--- bt-assembly: traceback (BT_ASSEMBLY_DEBUG) ---" in loud.stderr
     assert loud.stderr.strip().splitlines()[-1] == quiet.stderr.strip().splitlines()[-1]
+
+
+def test_the_schema_the_trees_point_to_is_shipped_and_current():
+    # every shipped tree file that names a schema names ../bt-assembly.schema.json: the
+    # checkout's top-level link and the package's own file (the wheel's trees sit in
+    # bt_assembly/trees/)
+    for tree in (REPO / "trees").glob("*.yaml"):
+        first = tree.read_text(encoding="utf-8").splitlines()[0]
+        if "$schema=" in first:
+            target = (tree.parent / first.split("$schema=")[1].strip()).resolve()
+            assert target == (REPO / "bt_assembly" / "bt-assembly.schema.json").resolve()
+    shipped = (REPO / "bt_assembly" / "bt-assembly.schema.json").read_text(encoding="utf-8")
+    assert cli("schema").stdout == shipped, "run `make schema`"
