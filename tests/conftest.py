@@ -16,6 +16,7 @@ os.environ["BT_ASSEMBLY_PLUGINS"] = "builtin"
 from bt_assembly import hookimpl, load_registry, load_tree_text
 from bt_assembly.runner import Runner
 from bt_assembly.slip.detector import WindowDetector
+from bt_assembly.testing import RecordedLoadCell, Recorder
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -39,22 +40,6 @@ def deadline(seconds: int = 10):
 @pytest.fixture(scope="session")
 def registry():
     return load_registry("builtin")
-
-
-class Recorder:
-    """A tick observer that keeps every record (header, ticks, end) in ``records``."""
-
-    def __init__(self):
-        self.records: list[dict] = []
-
-    def on_start(self, header):
-        self.records.append(header)
-
-    def on_tick(self, record):
-        self.records.append(record)
-
-    def on_end(self, summary):
-        self.records.append(summary)
 
 
 def run_text(registry, text: str, *, max_ticks: int = 200, observers=(), **options):
@@ -129,48 +114,22 @@ class ScriptedCell:
         return self.readings[min(self.ticks, len(self.readings) - 1)]
 
 
-class ClockedCell:
-    """A scene with a clock and a time-stamped 20 Hz load cell playing a list of readings, with
-    a little alternating noise (``noise_n``), as a live sensor has, and a buffer of its samples
-    as the assembly world keeps; ``fail_at_s`` makes its step raise."""
-
-    PARAMS = None
-    PERIOD_S = 0.05
+class ClockedCell(RecordedLoadCell):
+    """:class:`bt_assembly.testing.RecordedLoadCell` that can fail: ``fail_at_s`` makes its
+    step raise, and it remembers being closed."""
 
     def __init__(self, readings=(), fail_at_s=None, noise_n=0.005, **_):
-        self.readings = list(readings)
+        super().__init__(readings, noise_n)
         self.fail_at_s = fail_at_s
-        self.noise_n = noise_n
-        self.ticks = 0
         self.closed = False
-
-    def reset(self, seed):
-        self.ticks = 0
-
-    @property
-    def time_s(self):
-        return self.ticks * self.PERIOD_S
 
     def step(self, period_s):
         if self.fail_at_s is not None and self.time_s >= self.fail_at_s:
             raise RuntimeError("physics diverged")
-        self.ticks += 1
+        super().step(period_s)
 
     def close(self):
         self.closed = True
-
-    def _sample(self, k):
-        value = self.readings[min(k, len(self.readings) - 1)]
-        return k * self.PERIOD_S, value + (self.noise_n if k % 2 else 0.0)
-
-    def load_cell_sample(self):
-        return self._sample(self.ticks)
-
-    def load_cell_n(self):
-        return self.load_cell_sample()[1]
-
-    def load_cell_history(self, since_s):
-        return [s for s in map(self._sample, range(self.ticks + 1)) if s[0] > since_s]
 
 
 class CellPlugin:

@@ -106,3 +106,16 @@ def test_the_readme_shows_the_module_in_full():
     shown = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     module = (EXAMPLE / "bt_assembly_force_drop.py").read_text(encoding="utf-8")
     assert _without_docstrings(shown) == _without_docstrings(module)
+
+
+def test_the_plugins_own_tests_pass_with_bt_assembly_testing():
+    import os
+    import subprocess
+    import sys
+
+    environment = {**os.environ, "PYTHONPATH": str(EXAMPLE), "BT_ASSEMBLY_PLUGINS": "builtin"}
+    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                             "test_force_drop.py"], cwd=EXAMPLE, capture_output=True, text=True,
+                            timeout=300, env=environment)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "2 passed" in result.stdout
