@@ -604,7 +604,8 @@ def check_namespace(namespace: argparse.Namespace, path: tuple[str, ...]) -> Non
 
 def check_clean(outcome: Outcome) -> None:
     """The property: a usage error, a one-line error, a valid command, or a recorded start."""
-    assert "Traceback (most recent call last)" not in outcome.stderr, "a traceback on stderr"
+    if "--traceback" not in outcome.argv:  # which asks for the tracebacks of user errors
+        assert "Traceback (most recent call last)" not in outcome.stderr, "a traceback on stderr"
     if outcome.kind == "exception":
         raise AssertionError(f"uncaught {type(outcome.error).__name__}: {outcome.error}")
     if outcome.kind == "exit":
@@ -694,7 +695,8 @@ def note(coverage: Coverage, outcome: Outcome, family: str, drawn_for: tuple[str
 
 
 #: Commands that main() may run for real: quick, and writing at most their --out file.
-CHEAP = {("validate",), ("nodes",), ("schema",), ("plugins",), ("replay",), ("scene", "list")}
+CHEAP = {("validate",), ("nodes",), ("schema",), ("plugins",), ("replay",), ("scene", "list"),
+         ("trees",), ("draw",)}
 #: Where real work starts, per command: replaced by a recorder raising WorkStarted.
 WORKERS: dict[tuple[str, ...], list[str]] = {
     ("run",): ["bt_assembly.runner.Runner.run"],

@@ -195,3 +195,46 @@ def test_a_list_item_may_be_a_blackboard_reference(run_tree):
     )
     result, _ = run_tree(text)
     assert result.outcome == "SUCCESS"
+
+
+def test_pre_and_post_conditions(run_tree):
+    text = tree(
+        "{sequence: {memory: true, children: ["
+        "{log: {name: a, message: never, skip_if: 'pushed_m < 0.04'}},"
+        "{log: {name: b, message: 'count {count}', on_success: 'count = count + 1; seen = true'}},"
+        "{failure: {name: c, success_if: 'count == 1 and seen'}},"
+        "{selector: {memory: true, children: ["
+        "  {log: {name: d, message: never, skip_if: 'count == 1'}},"
+        "  {log: {name: e, message: 'the selector went on'}}]}},"
+        "{running: {name: f, while: 'count < 1'}}]}}",
+        blackboard="{count: 0, pushed_m: 0.0}")
+    result, records = run_tree(text)
+    assert result.outcome == "SUCCESS" and result.ticks == 1
+    messages = [e["message"] for r in records if r.get("type") == "tick" for e in r["events"]]
+    assert messages == ["count 0", "the selector went on"]
+    changed = records[1]["changed"]
+    # a skipped node reports SUCCESS in a sequence, FAILURE in a selector; success_if ends
+    # a failure node with SUCCESS without ticking it
+    assert (changed["sequence/a"], changed["sequence/c"], changed["sequence/selector/d"],
+            changed["sequence/f"]) == ("SUCCESS", "SUCCESS", "FAILURE", "SUCCESS")
+    assert records[1]["blackboard"] == {"count": 1, "seen": True}
+    assert records[1]["feedback"]["sequence/a"] == "skipped: skip_if pushed_m < 0.04"
+
+
+def test_while_halts_a_running_node(run_tree):
+    text = tree(
+        "{parallel: {policy: success_on_all, children: ["
+        "{running: {name: spin, while: 'not stop'}},"
+        "{sequence: {memory: true, children: ["
+        "  {wait: {ticks: 2}}, {set_blackboard: {key: stop, value: true}}, running]}}]}}",
+        blackboard="{stop: false}")
+    result, records = run_tree(text)
+    assert result.outcome == "FAILURE" and result.ticks == 4
+    assert statuses(records, "parallel/spin") == ["RUNNING"] * 3 + ["FAILURE"]
+    assert records[4]["feedback"]["parallel/spin"] == "halted: while not stop is false"
+
+
+def test_a_condition_that_cannot_be_evaluated_is_a_fault(run_tree):
+    result, _ = run_tree(tree("{success: {failure_if: 'grip > 3'}}", blackboard="{grip: firm}"))
+    assert result.outcome == "FAILURE"
+    assert "'>' not supported" in result.faults[0]["message"]

@@ -66,8 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     _print_anything()
     parser = make_parser()
     args = parser.parse_args(argv)
+    previous = os.environ.get(DEBUG_ENV)
     if args.traceback:
-        os.environ[DEBUG_ENV] = "1"
+        os.environ[DEBUG_ENV] = "1"  # in the environment: campaign workers inherit it
     try:
         return args.func(args)
     except BtAssemblyError as error:
@@ -82,4 +83,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # goes to /dev/null so that the interpreter's final flush does not raise again
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, the shell's status for a process a closed pipe stopped
+    finally:
+        if args.traceback:  # an in-process call (a test, a notebook) leaves it as it found it
+            if previous is None:
+                os.environ.pop(DEBUG_ENV, None)
+            else:
+                os.environ[DEBUG_ENV] = previous
 

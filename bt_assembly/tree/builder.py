@@ -30,6 +30,7 @@ from ..errors import UsageError, print_traceback
 from ..plugins import Registry
 from ..vocabulary.catalogue import BuildRequest
 from ..vocabulary.params import KEY_PATTERN
+from .conditioned import attach_conditions
 from .scripted import Scripted, parse_script
 from .spec import NodeSpec, TreeSpec
 
@@ -234,7 +235,7 @@ def build_tree(
     shapes: dict[str, str] = {}
     depths: dict[str, int] = {}
 
-    def build(node: NodeSpec, depth: int) -> py_trees.behaviour.Behaviour:
+    def build(node: NodeSpec, depth: int, parent: str = "") -> py_trees.behaviour.Behaviour:
         substitute = next((s for s in substitutions if s.matches(node.path)), None)
         nodes[node.path] = None  # reserve the depth-first position
         if substitute is not None:
@@ -242,7 +243,7 @@ def build_tree(
             behaviour = Scripted(name=node.name, params={"script": substitute.script},
                                  context=context, path=node.path, writes=substitute.writes)
         else:
-            child_params = {param: [build(child, depth + 1) for child in group]
+            child_params = {param: [build(child, depth + 1, node.type) for child in group]
                             for param, group in node.children.items()}
             request = BuildRequest(
                 name=node.name,
@@ -254,6 +255,11 @@ def build_tree(
             )
             behaviour = registry.catalogue[node.type].build(request)
         _guard(behaviour, node.path, context)
+        if node.conditions and substitute is None:
+            # skipped: the parent goes on as if the node were not there (a selector to its
+            # next child)
+            attach_conditions(behaviour, node.conditions, node.path, context,
+                              Status.FAILURE if parent == "selector" else Status.SUCCESS)
         nodes[node.path] = behaviour
         shapes[node.path] = shape_of(behaviour)
         depths[node.path] = depth

@@ -64,6 +64,7 @@ from ..vocabulary.params import (
     type_name,
     type_problem,
 )
+from .conditions import CONDITIONS, ConditionError, Script, parse_condition
 from .spec import Location, NodeSpec, PluginChoice, TreeSpec
 from .yaml_source import Path as YamlPath
 from .yaml_source import YamlDocument, parse_yaml
@@ -436,8 +437,14 @@ class _Loader:
         declared = {p.name: p for p in spec_type.all_params()}
         label = f"'{spec_type.name}'"
         errors_before = len(self.diagnostics)
+        conditions: dict[str, str] = {}
         for key in given:
             if key in declared:
+                continue
+            if key in CONDITIONS:
+                if self.condition(document, (*params_path, key), key, given[key],
+                                  spec_type.name):
+                    conditions[key] = given[key]
                 continue
             if key == "children" and spec_type.kind == NodeKind.DECORATOR:
                 count = len(given[key]) if isinstance(given[key], list) else 1
@@ -445,7 +452,7 @@ class _Loader:
                            f"child, in 'child'; got 'children' with {count}", key=True)
             else:
                 self.error(document, (*params_path, key), f"unknown parameter '{key}' for "
-                           f"{label}{did_you_mean(key, declared)}", key=True)
+                           f"{label}{did_you_mean(key, [*declared, *CONDITIONS])}", key=True)
         values: dict[str, Any] = {}
         children: dict[str, list[NodeSpec]] = {}
         for param in spec_type.all_params():
@@ -493,8 +500,29 @@ class _Loader:
             children=children,
             location=self.location(document, path),
             explicit_name=isinstance(name, str),
+            conditions=conditions,
         )
         return node
+
+    def condition(self, document: YamlDocument, where: YamlPath, key: str, text: Any,
+                  node_type: str) -> bool:
+        """Parse a node's condition ``key``; its keys read are references, a script's
+        assignments are writes. Whether it parsed (reported if not)."""
+        try:
+            parsed = parse_condition(key, text)
+        except ConditionError as error:
+            self.error(document, where, f"'{key}' of '{node_type}': {error}")
+            return False
+        assigned: set[str] = set()
+        steps = parsed.assignments if isinstance(parsed, Script) else (("", parsed),)
+        for target, expression in steps:
+            for read in expression.reads:
+                if read not in assigned:
+                    self.references.append(_Reference(read, document, where, None, node_type))
+            if target:
+                assigned.add(target)
+                self.written.add(target)
+        return True
 
     def child_nodes(self, scope: _Scope, param: Param, value: Any, where: YamlPath,
                     label: str) -> list[NodeSpec]:

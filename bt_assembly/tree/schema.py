@@ -17,6 +17,7 @@ from typing import Any
 from ..plugins import ROLES, Registry
 from ..vocabulary.catalogue import NodeType
 from ..vocabulary.params import KEY_PATTERN, Param
+from .conditions import CONDITIONS, MAX_EXPRESSION_CHARS
 from .loader import FORMAT_VERSION
 
 _JSON_TYPES = {
@@ -61,6 +62,9 @@ def param_schema(param: Param) -> dict[str, Any]:
 def node_schema(node_type: NodeType) -> dict[str, Any]:
     """The schema of ``{type: {params}}`` for one node type."""
     params = {p.name: param_schema(p) for p in node_type.all_params()}
+    for key, holds in CONDITIONS.items():
+        params.setdefault(key, {"type": "string", "maxLength": MAX_EXPRESSION_CHARS,
+                                "description": f"A condition ({holds} over blackboard keys)."})
     required = [p.name for p in node_type.params if p.required]
     body: dict[str, Any] = {"type": "object", "properties": params, "additionalProperties": False}
     if required:

@@ -38,6 +38,8 @@ class NodeSpec:
         location: where the node was written.
         path: slash-separated names from the root, e.g. ``assembly/recover/back_off``.
         explicit_name: whether the name was written in the file (not defaulted).
+        conditions: its pre- and post-conditions, key -> text
+            (:data:`bt_assembly.tree.conditions.CONDITIONS`), checked by the loader.
     """
 
     type: str
@@ -47,6 +49,7 @@ class NodeSpec:
     location: Location
     path: str = ""
     explicit_name: bool = False
+    conditions: dict[str, str] = field(default_factory=dict)
 
     def all_children(self) -> list[NodeSpec]:
         return [child for group in self.children.values() for child in group]
@@ -76,6 +79,7 @@ class NodeSpec:
             "params": {k: _plain(v) for k, v in self.params.items()},
             "children": {k: [c.to_dict() for c in v] for k, v in self.children.items()},
             "location": str(self.location),
+            **({"conditions": dict(self.conditions)} if self.conditions else {}),
         }
 
 
