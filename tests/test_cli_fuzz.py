@@ -543,8 +543,11 @@ def parse(argv: list[str]) -> Outcome:
 
 
 def run_main(argv: list[str]) -> Outcome:
-    """``main(argv)``: its exit status, SystemExit, a worker reached, or an exception."""
-    return attempt(argv, cli.main, "return")
+    """``main(argv)``: its exit status, SystemExit, a worker reached, or an exception.
+    ``--traceback`` is dropped: it asks for the multi-line tracebacks this property forbids
+    (tests/test_cli.py checks what it prints)."""
+    kept = [a for a in argv if not (len(a) > 2 and "--traceback".startswith(a))]  # and "--t"
+    return attempt(kept, cli.main, "return")
 
 
 # -- what a clean ending is -----------------------------------------------------------------------
@@ -604,8 +607,7 @@ def check_namespace(namespace: argparse.Namespace, path: tuple[str, ...]) -> Non
 
 def check_clean(outcome: Outcome) -> None:
     """The property: a usage error, a one-line error, a valid command, or a recorded start."""
-    if "--traceback" not in outcome.argv:  # which asks for the tracebacks of user errors
-        assert "Traceback (most recent call last)" not in outcome.stderr, "a traceback on stderr"
+    assert "Traceback (most recent call last)" not in outcome.stderr, "a traceback on stderr"
     if outcome.kind == "exception":
         raise AssertionError(f"uncaught {type(outcome.error).__name__}: {outcome.error}")
     if outcome.kind == "exit":
@@ -696,7 +698,7 @@ def note(coverage: Coverage, outcome: Outcome, family: str, drawn_for: tuple[str
 
 #: Commands that main() may run for real: quick, and writing at most their --out file.
 CHEAP = {("validate",), ("nodes",), ("schema",), ("plugins",), ("replay",), ("scene", "list"),
-         ("trees",), ("draw",)}
+         ("trees",)}
 #: Where real work starts, per command: replaced by a recorder raising WorkStarted.
 WORKERS: dict[tuple[str, ...], list[str]] = {
     ("run",): ["bt_assembly.runner.Runner.run"],
