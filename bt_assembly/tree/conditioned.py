@@ -79,11 +79,12 @@ def attach_conditions(behaviour: py_trees.behaviour.Behaviour, conditions: dict[
                     if key in parsed and holds(key):
                         yield from end(status, f"{key}: {conditions[key]}")
                         return
-                if ("skip_if" in parsed and holds("skip_if")) or (
-                        "while" in parsed and not holds("while")):
-                    yield from end(skipped_status, "skipped: " + (
-                        f"skip_if {conditions['skip_if']}" if "skip_if" in parsed
-                        and holds("skip_if") else f"while {conditions['while']} is false"))
+                reason = (f"skip_if {conditions['skip_if']}" if "skip_if" in parsed
+                          and holds("skip_if") else
+                          f"while {conditions['while']} is false" if "while" in parsed
+                          and not holds("while") else None)
+                if reason is not None:  # each condition evaluated once
+                    yield from end(skipped_status, f"skipped: {reason}")
                     return
             elif "while" in parsed and not holds("while"):
                 behaviour.stop(Status.INVALID)
