@@ -99,8 +99,11 @@ def test_schema_accepts_the_builtin_trees_and_rejects_bad_types(tmp_path, capsys
         "randomize": False}}, "plugins": {"slip_detector": {"name": "heuristic", "params": {
             "factor": 2.5, "calibration": "per_grasp"}}},
         "faults": [{"load_cell_stuck": {"when": "slip_guard_active", "after_s": 1.0}},
-                   "camera_black"]}
+                   {"camera_black": {"at_s": 2.0}}]}
     assert not list(validator.iter_errors(good))
+    # as the loader: a fault needs a start, and jsonl a path, so neither is valid by name alone
+    assert list(validator.iter_errors({**good, "faults": ["camera_black"]}))
+    assert list(validator.iter_errors({**good, "plugins": {"observers": ["jsonl"]}}))
 
 
 def test_plugins_lists_builtins(capsys):

@@ -217,3 +217,19 @@ def test_observer_parameters_are_checked_at_load_time(registry):
     with pytest.raises(TreeError, match="missing required parameter 'path' for observers"):
         load_tree_text("version: 1\nplugins: {observers: [jsonl]}\nroot: success\n",
                        registry, file="t.yaml")
+
+
+def test_a_substitute_writes_where_the_node_it_replaces_was_remapped(registry):
+    text = textwrap.dedent("""\
+        version: 1
+        blackboard: {grasp_settled: true}
+        root:
+          sequence:
+            memory: true
+            children:
+              - slip_guard: {remap: {slip_declared: black_slip}}
+              - check_blackboard: {key: black_slip, op: truthy}
+        """)
+    spec = load_tree_text(text, registry, file="t.yaml")
+    sub = Substitution("*/slip_guard", "success", {"slip_declared": True})
+    assert Runner(spec, registry, substitutions=[sub]).run(5).outcome == "SUCCESS"

@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 import textwrap
+import types
 
 import pytest
+
+from bt_assembly import hookimpl
+from bt_assembly.errors import TreeError
+from bt_assembly.testing import recorded_cell_registry, slip_events
+from bt_assembly.testing import run_tree as run_harness
+from bt_assembly.tree.loader import load_tree_text
+
+from conftest import BelowDetector
 
 
 def tree(root: str, blackboard: str = "{}") -> str:
@@ -238,3 +247,81 @@ def test_a_condition_that_cannot_be_evaluated_is_a_fault(run_tree):
     result, _ = run_tree(tree("{success: {failure_if: 'grip > 3'}}", blackboard="{grip: firm}"))
     assert result.outcome == "FAILURE"
     assert "'>' not supported" in result.faults[0]["message"]
+
+
+def test_script_assigns_in_order_and_script_condition_tests(run_tree):
+    result, records = run_tree(tree(
+        "{sequence: {memory: true, children: ["
+        "{script: {code: 'attempts = attempts + 1; firm = attempts > 1; label = \"try \" + grip'}},"
+        "{selector: {memory: true, children: ["
+        "  {script_condition: {name: is_firm, code: 'firm and label == \"try gentle\"'}},"
+        "  {script: {name: bump, code: 'attempts := attempts * 10'}}]}}]}}",
+        blackboard="{attempts: 1, grip: gentle}"))
+    assert result.outcome == "SUCCESS"
+    assert records[1]["blackboard"] == {"attempts": 2, "firm": True, "label": "try gentle"}
+    assert records[1]["changed"]["sequence/selector/is_firm"] == "SUCCESS"
+    result, records = run_tree(tree(
+        "{sequence: {memory: true, children: ["
+        "{script_condition: {code: 'attempts > 1'}}, {script: {code: 'never = 1'}}]}}",
+        blackboard="{attempts: 1}"))
+    assert result.outcome == "FAILURE" and "never" not in records[1]["blackboard"]
+
+
+def test_a_script_that_cannot_be_evaluated_is_a_fault_and_writes_nothing(run_tree):
+    result, records = run_tree(tree(
+        "{script: {code: 'a = 1; b = grip + 1'}}", blackboard="{grip: firm}"))
+    assert result.outcome == "FAILURE"
+    assert "can only concatenate" in result.faults[0]["message"] or \
+        "not supported" in result.faults[0]["message"]
+    assert "a" not in records[1]["blackboard"]
+
+
+def test_remap_moves_a_node_types_fixed_keys():
+    plugin = types.SimpleNamespace(bt_assembly_register_slip_detectors=hookimpl(
+        lambda register: register("below", BelowDetector)))
+    text = textwrap.dedent("""\
+        version: 1
+        scene: {name: recorded_cell, params: {readings: [3.0, 3.0, 3.0, 0.5, 0.5]}}
+        plugins:
+          slip_detector: below
+          slip_aggregator: {name: vote, params: {window: 2, threshold: 2}}
+        blackboard: {black_settled: true}
+        root:
+          selector:
+            memory: true
+            children:
+              - slip_guard:
+                  settle_ticks: 0
+                  lost_fraction: 0
+                  step_fraction: 0
+                  remap: {grasp_settled: black_settled, slip_declared: "{black_slip}"}
+              - log: {message: "declared {black_slip}"}
+        """)
+    result, records = run_harness(text, recorded_cell_registry(("below", plugin)))
+    assert result.outcome == "SUCCESS" and slip_events(records)
+    board = [r for r in records if r.get("type") == "tick"][-1]["blackboard"]
+    assert board["black_slip"] is True and "slip_declared" not in board
+    assert [e["message"] for r in records if r.get("type") == "tick"
+            for e in r["events"] if e["kind"] == "log"] == ["declared True"]
+
+
+@pytest.mark.parametrize("remap, message", [
+    ("{slip_declard: x}", "'slip_guard' reads or writes no key 'slip_declard' (did you mean "
+                          "'slip_declared'?)"),
+    ("[x]", "'remap' of 'slip_guard' maps the keys it reads or writes"),
+    ("{slip_declared: 'not a key'}", "'slip_declared' must name a blackboard key"),
+])
+def test_a_wrong_remap_is_a_load_error(registry, remap, message):
+    text = tree(f"{{slip_guard: {{remap: {remap}}}}}", blackboard="{grasp_settled: true}")
+    with pytest.raises(TreeError) as error:
+        load_tree_text(text, registry)
+    assert message in str(error.value)
+
+
+def test_a_read_of_a_key_remapped_away_is_unknown(registry):
+    text = tree("{sequence: {memory: true, children: ["
+                "{slip_guard: {remap: {slip_declared: black_slip}}},"
+                "{check_blackboard: {key: slip_declared}}]}}", blackboard="{grasp_settled: true}")
+    with pytest.raises(TreeError) as error:
+        load_tree_text(text, registry)
+    assert "unknown blackboard key 'slip_declared'" in str(error.value)

@@ -8,6 +8,9 @@ Two things happen on the way, both at build time:
   tree's logic can be tested without the simulator; rules from a file
   (``--substitutions FILE``, :func:`load_substitutions`) may also write the blackboard keys
   the replaced node would have written.
+- *Remapping*: a node's ``remap`` (fixed key -> other key) re-registers those keys on the
+  node's blackboard clients with py_trees' own ``remap_to``, so the node's code still says
+  ``blocks`` while the value lives under ``red_blocks``.
 - *Fault containment*: every node's ``initialise``, ``update`` and ``terminate`` are guarded, so
   an exception inside a behaviour (a plugin's included) makes that node FAILURE, records the
   node path and the error as a ``fault`` event, and never crashes the runner.
@@ -213,6 +216,32 @@ def _guard(behaviour: py_trees.behaviour.Behaviour, path: str, context: RunConte
     behaviour.terminate = guarded_terminate
 
 
+def remap_keys(behaviour: py_trees.behaviour.Behaviour, remap: dict[str, str],
+                path: str) -> None:
+    """Make ``behaviour`` keep each key of ``remap`` under the key it maps to.
+
+    Raises:
+        UsageError: when the node's blackboard clients register no such key (a node type that
+            declares a key it never registers).
+    """
+    clients = list(getattr(behaviour, "blackboards", ()))
+    for key, target in remap.items():
+        name = "/" + key
+        found = False
+        for client in clients:
+            accesses = [access for access, keys in ((py_trees.common.Access.WRITE, client.write),
+                                                    (py_trees.common.Access.READ, client.read))
+                        if name in keys]
+            if not accesses:
+                continue
+            found = True
+            client.unregister_key(name, clear=False)
+            client.register_key(name, access=accesses[0], remap_to="/" + target)
+        if not found:
+            raise UsageError(f"{path}: remap of '{key}': the node registers no blackboard key "
+                             f"'{key}' (its type declares one it does not use)")
+
+
 def build_tree(
     spec: TreeSpec,
     registry: Registry,
@@ -241,7 +270,9 @@ def build_tree(
         if substitute is not None:
             substitute.matched.append(node.path)
             behaviour = Scripted(name=node.name, params={"script": substitute.script},
-                                 context=context, path=node.path, writes=substitute.writes)
+                                 context=context, path=node.path,
+                                 writes={node.remap.get(k, k): v
+                                         for k, v in substitute.writes.items()})
         else:
             child_params = {param: [build(child, depth + 1, node.type) for child in group]
                             for param, group in node.children.items()}
@@ -254,6 +285,8 @@ def build_tree(
                 context=context,
             )
             behaviour = registry.catalogue[node.type].build(request)
+        if node.remap and substitute is None:
+            remap_keys(behaviour, node.remap, node.path)
         _guard(behaviour, node.path, context)
         if node.conditions and substitute is None:
             # skipped: the parent goes on as if the node were not there (a selector to its

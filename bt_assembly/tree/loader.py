@@ -64,7 +64,15 @@ from ..vocabulary.params import (
     type_name,
     type_problem,
 )
-from .conditions import CONDITIONS, ConditionError, Script, parse_condition
+from .conditions import (
+    CONDITIONS,
+    ConditionError,
+    Expression,
+    Script,
+    parse_condition,
+    parse_expression,
+    parse_script,
+)
 from .spec import Location, NodeSpec, PluginChoice, TreeSpec
 from .yaml_source import Path as YamlPath
 from .yaml_source import YamlDocument, parse_yaml
@@ -82,6 +90,8 @@ MAX_TREE_NODES = 20_000
 DIRECTIVES = ("subtree", "include")
 #: The parameters of a ``subtree:`` instance.
 SUBTREE_PARAMS = ("ref", "name", "ports")
+#: The node key that renames the fixed blackboard keys a node type reads or writes.
+REMAP_KEY = "remap"
 #: Set to 1 (or ``true``/``yes``) to let includes reach files outside the tree's folder and the
 #: built-in trees: an environment variable, not an option, so that one setting reaches every
 #: command that loads trees and the campaign's worker processes, which load the tree again.
@@ -438,8 +448,12 @@ class _Loader:
         label = f"'{spec_type.name}'"
         errors_before = len(self.diagnostics)
         conditions: dict[str, str] = {}
+        remap: dict[str, str] = {}
         for key in given:
             if key in declared:
+                continue
+            if key == REMAP_KEY:
+                remap = self.remapping(document, (*params_path, key), given[key], spec_type)
                 continue
             if key in CONDITIONS:
                 if self.condition(document, (*params_path, key), key, given[key],
@@ -452,7 +466,8 @@ class _Loader:
                            f"child, in 'child'; got 'children' with {count}", key=True)
             else:
                 self.error(document, (*params_path, key), f"unknown parameter '{key}' for "
-                           f"{label}{did_you_mean(key, [*declared, *CONDITIONS])}", key=True)
+                           f"{label}{did_you_mean(key, [*declared, *CONDITIONS, REMAP_KEY])}",
+                           key=True)
         values: dict[str, Any] = {}
         children: dict[str, list[NodeSpec]] = {}
         for param in spec_type.all_params():
@@ -487,10 +502,11 @@ class _Loader:
         for key_decl in spec_type.writes:
             written = key_decl.resolve(values)
             if written:
-                self.written.add(written)
+                self.written.add(remap.get(written, written))
         for key_decl in spec_type.reads:
             read = key_decl.resolve(values)
             if read:
+                read = remap.get(read, read)
                 where = (*params_path, key_decl.from_param) if key_decl.from_param else path
                 self.references.append(_Reference(read, document, where, None, spec_type.name))
         node = NodeSpec(
@@ -501,8 +517,39 @@ class _Loader:
             location=self.location(document, path),
             explicit_name=isinstance(name, str),
             conditions=conditions,
+            remap=remap,
         )
         return node
+
+    def remapping(self, document: YamlDocument, where: YamlPath, raw: Any,
+                  spec_type: NodeType) -> dict[str, str]:
+        """A node's ``remap``: each fixed key its type reads or writes -> the blackboard key to
+        use instead (a plain name or ``"{key}"``, so that a subtree port can supply it)."""
+        fixed = sorted({k.name for k in (*spec_type.reads, *spec_type.writes) if k.name})
+        label = f"'{spec_type.name}'"
+        if not fixed:
+            self.error(document, where, f"{label} reads and writes no fixed blackboard key: "
+                       f"there is nothing to remap", key=True)
+            return {}
+        if not isinstance(raw, dict) or not raw:
+            self.error(document, where, f"'remap' of {label} maps the keys it reads or writes "
+                       f"({', '.join(fixed)}) to other keys, got {type_name(raw)}")
+            return {}
+        remap: dict[str, str] = {}
+        for key, target in raw.items():
+            if key not in fixed:
+                self.error(document, (*where, key), f"{label} reads or writes no key '{key}'"
+                           f"{did_you_mean(str(key), fixed)}; its keys: {', '.join(fixed)}",
+                           key=True)
+                continue
+            reference = parse_reference(target)
+            name = reference.key if reference is not None else target
+            if not isinstance(name, str) or not KEY_PATTERN.match(name):
+                self.error(document, (*where, key), f"'remap' of {label}: '{key}' must name a "
+                           f"blackboard key, got {target!r}")
+                continue
+            remap[key] = name
+        return remap
 
     def condition(self, document: YamlDocument, where: YamlPath, key: str, text: Any,
                   node_type: str) -> bool:
@@ -513,6 +560,13 @@ class _Loader:
         except ConditionError as error:
             self.error(document, where, f"'{key}' of '{node_type}': {error}")
             return False
+        self.code_keys(document, where, parsed, node_type)
+        return True
+
+    def code_keys(self, document: YamlDocument, where: YamlPath, parsed: Expression | Script,
+                  node_type: str) -> None:
+        """Count the keys ``parsed`` reads as references (those a script assigned before are
+        its own) and the keys it assigns as written."""
         assigned: set[str] = set()
         steps = parsed.assignments if isinstance(parsed, Script) else (("", parsed),)
         for target, expression in steps:
@@ -522,7 +576,6 @@ class _Loader:
             if target:
                 assigned.add(target)
                 self.written.add(target)
-        return True
 
     def child_nodes(self, scope: _Scope, param: Param, value: Any, where: YamlPath,
                     label: str) -> list[NodeSpec]:
@@ -569,6 +622,14 @@ class _Loader:
                 self.error(document, where, f"parameter '{param.name}' of {label}: {problem}")
             for key in template_keys(value):
                 self.references.append(_Reference(key, document, where, None, spec_type.name))
+        if param.code is not None and isinstance(value, str):
+            try:
+                parsed = (parse_script(value) if param.code == "script"
+                          else parse_expression(value))
+            except ConditionError as error:
+                self.error(document, where, f"parameter '{param.name}' of {label}: {error}")
+                return None
+            self.code_keys(document, where, parsed, spec_type.name)
         return value
 
     def list_references(self, document: YamlDocument, param: Param, value: list[Any],

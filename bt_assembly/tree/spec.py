@@ -40,6 +40,7 @@ class NodeSpec:
         explicit_name: whether the name was written in the file (not defaulted).
         conditions: its pre- and post-conditions, key -> text
             (:data:`bt_assembly.tree.conditions.CONDITIONS`), checked by the loader.
+        remap: fixed blackboard keys of its type -> the keys it uses instead (``remap:``).
     """
 
     type: str
@@ -50,6 +51,7 @@ class NodeSpec:
     path: str = ""
     explicit_name: bool = False
     conditions: dict[str, str] = field(default_factory=dict)
+    remap: dict[str, str] = field(default_factory=dict)
 
     def all_children(self) -> list[NodeSpec]:
         return [child for group in self.children.values() for child in group]
@@ -80,6 +82,7 @@ class NodeSpec:
             "children": {k: [c.to_dict() for c in v] for k, v in self.children.items()},
             "location": str(self.location),
             **({"conditions": dict(self.conditions)} if self.conditions else {}),
+            **({"remap": dict(self.remap)} if self.remap else {}),
         }
 
 

@@ -153,6 +153,9 @@ class Param:
         items: element type for a ``list`` (one of :data:`PARAM_TYPES` except node types).
         blackboard: whether the value may be a ``"{key}"`` blackboard reference.
         template: whether a ``str`` may contain ``{key}`` placeholders filled in at run time.
+        code: ``"script"`` or ``"expression"`` when a ``str`` is code of the condition language
+            (:mod:`bt_assembly.tree.conditions`): the loader parses it, checks the keys it
+            reads and counts a script's assignments as written.
     """
 
     name: str
@@ -165,6 +168,7 @@ class Param:
     items: str | None = None
     blackboard: bool = True
     template: bool = False
+    code: str | None = None
 
     def __post_init__(self) -> None:
         if self.type not in PARAM_TYPES:
