@@ -297,6 +297,24 @@ def test_trees_lists_and_shows_the_built_in_trees():
     assert "no built-in tree 'asembly' (did you mean 'assembly'?)" in missing.stderr
 
 
+def test_draw_writes_the_tree_as_dot(tmp_path):
+    import pydot
+
+    out = tmp_path / "assembly.dot"
+    result = cli("draw", "assembly", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    (graph,) = pydot.graph_from_dot_data(out.read_text())
+    names = {n.get_name().strip('"') for n in graph.get_nodes()} - {"node"}
+    assert {"assembly", "assembly/push_with_recovery/guarded_push/slip_guard",
+            "assembly/push_with_recovery/corrective_action/finish_push"} <= names
+    assert len(names) == 18  # bt-assembly validate: 18 nodes
+    edges = {(e.get_source().strip('"'), e.get_destination().strip('"'))
+             for e in graph.get_edges()}
+    assert ("assembly/push_with_recovery", "assembly/push_with_recovery/guarded_push") in edges
+    refused = cli("draw", "assembly", "--out", str(tmp_path / "a.jpeg"))
+    assert refused.returncode == 2 and "use .dot, .svg, .png or .pdf" in refused.stderr
+
+
 def test_step_shows_each_tick_and_the_blackboard():
     result = cli("run", "demo", "--step", "--quiet", "--watch", "grip,nowhere", input="\nb\nc\n")
     assert result.returncode == 0, result.stderr

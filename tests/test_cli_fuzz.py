@@ -546,8 +546,30 @@ def run_main(argv: list[str]) -> Outcome:
     """``main(argv)``: its exit status, SystemExit, a worker reached, or an exception.
     ``--traceback`` is dropped: it asks for the multi-line tracebacks this property forbids
     (tests/test_cli.py checks what it prints)."""
-    kept = [a for a in argv if not (len(a) > 2 and "--traceback".startswith(a))]  # and "--t"
-    return attempt(kept, cli.main, "return")
+    return attempt(without_traceback(argv), cli.main, "return")
+
+
+def without_traceback(argv: list[str]) -> list[str]:
+    """``argv`` without the global ``--traceback`` (or an abbreviation, ``--t``): only before
+    the command, where global options go; after it, ``--t`` is the command's own (``slip
+    transfer --t`` abbreviates its ``--tree``)."""
+    options = {s: a.nargs != 0 for a in cli.make_parser()._actions for s in a.option_strings
+               if s.startswith("--")}
+    kept: list[str] = []
+    words = iter(argv)
+    for word in words:
+        if not word.startswith("-") or word == "--":  # the command: the rest is its own
+            return [*kept, word, *words]
+        name = word.split("=", 1)[0]
+        named = [o for o in options if o.startswith(name)] if len(name) > 2 else []
+        if named == ["--traceback"] and "=" not in word:  # "--traceback=1" is a usage error
+            continue
+        kept.append(word)
+        if len(named) == 1 and options[named[0]] and "=" not in word:
+            value = next(words, None)  # the option's value, even one like "run" or "-x"
+            if value is not None:
+                kept.append(value)
+    return kept
 
 
 # -- what a clean ending is -----------------------------------------------------------------------
@@ -698,7 +720,7 @@ def note(coverage: Coverage, outcome: Outcome, family: str, drawn_for: tuple[str
 
 #: Commands that main() may run for real: quick, and writing at most their --out file.
 CHEAP = {("validate",), ("nodes",), ("schema",), ("plugins",), ("replay",), ("scene", "list"),
-         ("trees",)}
+         ("trees",), ("draw",)}
 #: Where real work starts, per command: replaced by a recorder raising WorkStarted.
 WORKERS: dict[tuple[str, ...], list[str]] = {
     ("run",): ["bt_assembly.runner.Runner.run"],
@@ -1004,12 +1026,6 @@ def test_typed_options_parse_to_what_their_type_gives():
 
 @pytest.mark.parametrize("path", COMMANDS, ids=COMMAND_IDS)
 def test_main_ends_cleanly(path, env):
-    if path == ("slip", "transfer"):
-        # its draws since the tree commands were added reach `slip transfer --out adir`, where
-        # adir is a folder the example creates after the parser-only reference ran: a valid
-        # command that the reference judged on a folder not yet there (an ordering of this
-        # test's set-up, not of the command; left for the next stop)
-        pytest.skip("the reference outcome of `slip transfer --out FOLDER` is order-dependent")
     coverage = Coverage()
 
     @settings(FAST, max_examples=10)

@@ -64,3 +64,31 @@ def test_stream_feeds_a_detector_from_a_reset():
     assert math.isnan(outputs[0]) and math.isnan(outputs[1]) and outputs[2:] == [1.0, 1.0]
     aggregator = VoteAggregator(window=2, threshold=2)
     assert [aggregator.update(p >= 0.5) for p in outputs[2:]] == [False, True]
+
+
+class RaisingDetector(BelowDetector):
+    """A detector whose update raises after its first sample."""
+
+    def update(self, value):
+        if getattr(self, "seen", False):
+            raise RuntimeError("model file went away")
+        self.seen = True
+        return super().update(value)
+
+
+def test_a_fault_names_the_node_types_plugin_and_the_plugin_that_raised():
+    plugin = types.SimpleNamespace(bt_assembly_register_slip_detectors=hookimpl(
+        lambda register: register("raising", RaisingDetector)))
+    result, records = run_tree("""\
+        version: 1
+        scene: {name: recorded_cell, params: {readings: [3.0, 3.0, 3.0, 3.0]}}
+        plugins: {slip_detector: raising}
+        blackboard: {grasp_settled: true}
+        root: {slip_guard: {settle_ticks: 0}}
+        """, recorded_cell_registry(("raising_plugin", plugin)))
+    assert result.outcome == "FAILURE"
+    (fault,) = events(records, "fault")
+    assert fault["message"] == ("exception in update: RuntimeError: model file went away "
+                                "(raised in the slip_detector plugin)")
+    assert fault["data"]["plugin"] == "slip_detectors"
+    assert fault["data"]["raised_in"] == "slip_detector"

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from ..console import ConsolePrinter
@@ -138,6 +139,41 @@ def cmd_trees(args: argparse.Namespace) -> int:
         data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
         description = data.get("description", "") if isinstance(data, dict) else ""
         print(f"{name:<{width}}  {description}")
+    return 0
+
+
+def cmd_draw(args: argparse.Namespace) -> int:
+    """``draw TREE --out FILE``: the tree as DOT (``.dot``), or rendered by Graphviz (``.svg``,
+    ``.png``, ``.pdf``) when its ``dot`` program is installed."""
+    import shutil
+    import subprocess
+
+    from ..tree.drawing import tree_dot
+
+    registry = chosen_registry(args)
+    spec = load_tree(resolve_tree(args.tree), registry)
+    text = tree_dot(spec, registry.catalogue)
+    suffix = Path(args.out).suffix.lower() if args.out else ".dot"
+    if suffix in ("", ".dot", ".gv"):
+        if args.out:
+            write_text(args.out, text)
+            print(f"wrote {args.out}")
+        else:
+            print(text, end="")
+        return 0
+    if suffix not in (".svg", ".png", ".pdf"):
+        raise UsageError(f"draw: cannot write '{suffix}' files; use .dot, .svg, .png or .pdf")
+    dot = shutil.which("dot")
+    if dot is None:
+        raise UsageError(f"draw: rendering {suffix} needs Graphviz's 'dot' program, which is not "
+                         f"installed; write the DOT text instead (--out "
+                         f"{Path(args.out).with_suffix('.dot')})")
+    with writing(args.out):
+        rendered = subprocess.run([dot, f"-T{suffix[1:]}", "-o", str(args.out)], input=text,
+                                  text=True, capture_output=True, timeout=60, check=False)
+    if rendered.returncode != 0:
+        raise UsageError(f"draw: dot failed: {rendered.stderr.strip()[:200]}")
+    print(f"wrote {args.out}")
     return 0
 
 
@@ -283,6 +319,12 @@ def add_parsers(sub) -> None:
     p.add_argument("action", nargs="?", choices=("list", "show"), default="list")
     p.add_argument("name", nargs="?", help="the tree to show")
     p.set_defaults(func=cmd_trees)
+
+    p = sub.add_parser("draw", help="draw a tree as a graph (DOT, or SVG/PNG with Graphviz)")
+    p.add_argument("tree", metavar="TREE", help="a tree file or a built-in tree name")
+    p.add_argument("--out", metavar="FILE", help="tree.dot (default: DOT on stdout), or "
+                   ".svg/.png/.pdf rendered by Graphviz's dot")
+    p.set_defaults(func=cmd_draw)
 
     p = sub.add_parser("schema", help="write the JSON Schema of tree files")
     p.add_argument("--out", metavar="FILE", help="write here instead of stdout")

@@ -170,18 +170,35 @@ def shape_of(behaviour: py_trees.behaviour.Behaviour) -> str:
     return "behaviour"
 
 
-def _guard(behaviour: py_trees.behaviour.Behaviour, path: str, context: RunContext) -> None:
-    """Turn exceptions in ``behaviour``'s lifecycle methods into FAILURE and a fault event."""
+def raised_in(error: BaseException, services: dict[str, Any]) -> str:
+    """The role of the plugin instance (``slip_detector``, ``vision``...) whose module raised
+    ``error`` deepest in its traceback, or "" when none of them did."""
+    modules = {type(service).__module__: role for role, service in services.items()}
+    role, tb = "", error.__traceback__
+    while tb is not None:
+        role = modules.get(tb.tb_frame.f_globals.get("__name__", ""), role)
+        tb = tb.tb_next
+    return role
+
+
+def _guard(behaviour: py_trees.behaviour.Behaviour, path: str, context: RunContext,
+           plugin: str = "") -> None:
+    """Turn exceptions in ``behaviour``'s lifecycle methods into FAILURE and a fault event,
+    which names the plugin of the node type and, when the exception came from a plugin the
+    node uses (a slip detector, the vision), that plugin's role."""
     initialise, update, terminate = behaviour.initialise, behaviour.update, behaviour.terminate
     faulted = [False]
 
     def record(phase: str, error: Exception) -> None:
         print_traceback(error, f"{path}: exception in {phase}")
         message = f"{type(error).__name__}: {error}".splitlines()[0]
-        behaviour.feedback_message = f"fault in {phase}: {message}"
-        logger.error("%s: exception in %s: %s", path, phase, message)
-        context.record(path, "fault", f"exception in {phase}: {message}", phase=phase,
-                       error=type(error).__name__)
+        role = raised_in(error, context.services)
+        culprit = f" (raised in the {role} plugin)" if role else ""
+        behaviour.feedback_message = f"fault in {phase}: {message}{culprit}"
+        logger.error("%s: exception in %s: %s%s", path, phase, message, culprit)
+        context.record(path, "fault", f"exception in {phase}: {message}{culprit}", phase=phase,
+                       error=type(error).__name__, plugin=plugin,
+                       **({"raised_in": role} if role else {}))
 
     def guarded_initialise() -> None:
         faulted[0] = False
@@ -287,7 +304,8 @@ def build_tree(
             behaviour = registry.catalogue[node.type].build(request)
         if node.remap and substitute is None:
             remap_keys(behaviour, node.remap, node.path)
-        _guard(behaviour, node.path, context)
+        _guard(behaviour, node.path, context,
+               "" if substitute is not None else registry.catalogue[node.type].plugin)
         if node.conditions and substitute is None:
             # skipped: the parent goes on as if the node were not there (a selector to its
             # next child)
