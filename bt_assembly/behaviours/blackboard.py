@@ -138,12 +138,11 @@ class RunScript(_Code):
 
 
 class ScriptCondition(_Code):
-    """Succeed when an expression over blackboard keys is true, fail when it is false
-    (BehaviorTree.CPP's ``ScriptCondition``).
+    """Succeed when an expression over blackboard keys holds, fail otherwise.
 
-    The expression language is the node conditions' (``"pushed_m >= 0.04 and not
-    slip_declared"``). A key that is not set, or an operation the values do not take, is a
-    fault of the node (FAILURE).
+    BehaviorTree.CPP's ``ScriptCondition``. The expression language is the node conditions'
+    (``"pushed_m >= 0.04 and not slip_declared"``). A key that is not set, or an operation the
+    values do not take, is a fault of the node (FAILURE).
 
     .. code-block:: yaml
 
