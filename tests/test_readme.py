@@ -83,3 +83,10 @@ def test_the_assembly_sketch_is_the_shipped_tree(registry):
 
     assert shape(sketch.root) == shape(shipped.root)
     assert choices(sketch) == choices(shipped)
+
+
+def test_the_dm_env_example_runs(capsys):
+    section = README.split("**The task through `dm_env`**", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md (dm_env example)", "exec"), {})
+    assert capsys.readouterr().out.startswith("1.0 {'latched': True, 'pushed': True")

@@ -60,6 +60,8 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper as dm_wrapper
 
 from bt_assembly.sim.friction import FrictionTexture, StaticKineticFriction
 from bt_assembly.sim.load_cell import LoadCell, LoadCellConfig
@@ -398,7 +400,8 @@ def simulate_rig_case(case: RigCase, seed: int = 0, duration_s: float = 4.0) -> 
     wall0 = time.perf_counter()
     model = copy.deepcopy(_base_model(str(rig_scene_path())))
     _configure(model, case)
-    data = mujoco.MjData(model)
+    # stepped on MuJoCo's own structures (the 250 Hz loop below), held by a dm_control Physics
+    data = dm_mujoco.Physics.from_model(dm_wrapper.MjModel(model)).data.ptr
     pair = 0
     press = model.actuator("press").id
     drive = model.actuator("drive").id

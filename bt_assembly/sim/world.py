@@ -47,6 +47,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from dm_control import mujoco as dm_mujoco
 
 from ..errors import BtAssemblyError, UsageError
 from ..protocols import BlockPose, CameraFrame
@@ -180,11 +181,15 @@ class AssemblyWorld:
         self._magnet_every = max(1, round(MAGNET_PERIOD_S / dt))
         path = Path(self.params["scene_file"] or scenes_dir() / "assembly.xml")
         try:
-            self.model = mujoco.MjModel.from_xml_path(str(path))
+            self.physics = load_physics(path)
         except (ValueError, OSError) as error:
             raise UsageError(f"scene '{path}': {error}".splitlines()[0]) from None
+        # the devices, the friction switch and the step loop work on MuJoCo's own structures,
+        # which the Physics wraps (no copy): named indexing where it reads better, raw arrays
+        # in the per-substep loop, where dm_control's indexers would cost more than the work
+        self.model: mujoco.MjModel = self.physics.model.ptr
+        self.data: mujoco.MjData = self.physics.data.ptr
         self.model.opt.timestep = dt
-        self.data = mujoco.MjData(self.model)
         self.kinematics = ArmKinematics(self.model)
         self.arm = ArmController(self.kinematics, self.data)
         self.gripper = Gripper(self.model)
@@ -401,16 +406,16 @@ class AssemblyWorld:
 
     def block_pose(self, block: str) -> BlockPose:
         """The true pose of a block (yaw folded to [-pi/2, pi/2): the block is symmetric)."""
-        body = self._body[block]
-        rotation = self.data.xmat[body].reshape(3, 3)
+        named = self.physics.named.data
+        rotation = named.xmat[block].reshape(3, 3)
         yaw = math.atan2(rotation[1, 0], rotation[0, 0])
         yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2
-        return BlockPose(tuple(float(v) for v in self.data.xpos[body]), yaw)
+        return BlockPose(tuple(float(v) for v in named.xpos[block]), yaw)
 
     def block_in_tcp(self, block: str) -> np.ndarray:
         """A block's center in the TCP frame (m): its change while held is slip in the fingers."""
         position, rotation = self.tcp_pose()
-        return rotation.T @ (self.data.xpos[self._body[block]] - position)
+        return rotation.T @ (self.physics.named.data.xpos[block] - position)
 
     def latched(self, first: str, second: str) -> bool:
         """Whether two blocks are held together by their magnets."""
@@ -418,7 +423,7 @@ class AssemblyWorld:
 
     def heavy_displacement_m(self) -> float:
         """How far the heavy object has moved on the table since the episode started (m)."""
-        moved = self.data.xpos[self._body["heavy"]] - self._heavy_start
+        moved = self.physics.named.data.xpos["heavy"] - self._heavy_start
         return float(np.linalg.norm(moved[:2]))
 
     def blocks_between_pads(self) -> set[str]:
@@ -517,6 +522,12 @@ class AssemblyWorld:
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise SimulationError(f"physics diverged at t={self.data.time:.3f} s: non-finite "
                                   "state")
+
+
+def load_physics(path: str | Path) -> dm_mujoco.Physics:
+    """A scene file as a :class:`dm_control.mujoco.Physics` (``mujoco.MjModel.from_xml_path``
+    compiles it, so the model is the one a bare MuJoCo user gets)."""
+    return dm_mujoco.Physics.from_xml_path(str(path))
 
 
 def _validated(declared: tuple[Param, ...], params: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,44 @@
+"""The same seed gives the same physics: a scripted episode's trajectory and a rig case's record
+against ``tests/fixtures/physics_reference.json``, recorded from the code before the world and
+the rig were held by a dm_control Physics (the slip sets and weights were made with it)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bt_assembly.sim.rig import RigCase, simulate_rig_case
+from bt_assembly.sim.scripted import run_scripted_assembly
+
+from conftest import REPO
+
+REFERENCE = json.loads((REPO / "tests" / "fixtures" / "physics_reference.json").read_text())
+
+
+def test_a_scripted_episode_follows_its_reference_trajectory():
+    expected = REFERENCE["scripted_seed_1"]
+    rows = []
+
+    def record(world):
+        rows.append([world.time_s, *world.tcp_pose()[0].tolist(),
+                     *world.block_pose("black").position_m, world.load_cell_n(),
+                     world.heavy_displacement_m()])
+
+    result = run_scripted_assembly(seed=1, on_period=record)
+    np.testing.assert_allclose(np.array(rows[::5]), np.array(expected["every_5th_period"]),
+                               rtol=0, atol=1e-9)
+    assert result.to_dict() == pytest.approx(expected["result"], abs=1e-9)
+
+
+def test_a_rig_case_records_its_reference():
+    expected = REFERENCE["rig_case"]
+    trace = simulate_rig_case(RigCase(*expected["case"]), seed=expected["seed"],
+                              duration_s=expected["duration_s"])
+    for name, values in (("true_normal_250hz_n", trace.true_normal_250hz_n[::10]),
+                         ("out_20hz_n", trace.out_20hz_n), ("rel_disp_20hz_m",
+                                                             trace.rel_disp_20hz_m)):
+        reference = expected[name if name != "true_normal_250hz_n" else
+                             "true_normal_250hz_n_every_10th"]
+        np.testing.assert_allclose(values, reference, rtol=0, atol=1e-9, err_msg=name)
