@@ -121,3 +121,20 @@ def test_scene_record_writes_an_animated_gif(tmp_path):
     assert result.returncode == 0, result.stderr
     assert out.read_bytes()[:6] == b"GIF89a"
     assert "gentle push slipped" in result.stdout
+
+
+def test_a_process_that_renders_a_scene_can_then_train_a_network():
+    # Mesa's EGL loads its own LLVM; importing triton after it (torch does, on its first
+    # optimizer) crashed the process: bt_assembly.sim.physics keeps dm_control's backend off
+    # and loads triton before the first context
+    import subprocess
+    import sys
+
+    code = ("from bt_assembly.sim.world import AssemblyWorld\n"
+            "world = AssemblyWorld(); world.reset(1); world.camera('wrist', 64, 48)\n"
+            "import torch\n"
+            "torch.optim.Adam(torch.nn.Linear(2, 2).parameters())\n"
+            "print('trained')\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0 and result.stdout == "trained\n", result.stderr[-500:]

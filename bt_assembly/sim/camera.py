@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from ..protocols import CameraFrame
+from .physics import before_rendering
 
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
 
@@ -49,6 +50,7 @@ class CameraRig:
     def _renderer(self, width: int, height: int) -> mujoco.Renderer:
         key = (width, height)
         if key not in self._renderers:
+            before_rendering()
             self._renderers[key] = mujoco.Renderer(self.model, height=height, width=width)
         return self._renderers[key]
 

@@ -60,11 +60,10 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.mujoco import wrapper as dm_wrapper
 
 from bt_assembly.sim.friction import FrictionTexture, StaticKineticFriction
 from bt_assembly.sim.load_cell import LoadCell, LoadCellConfig
+from bt_assembly.sim.physics import dm_mujoco, dm_wrapper
 from bt_assembly.sim.recording import Recording
 
 #: Lever length (hinge axis to pad center, along x) in the scene, in m.

@@ -47,7 +47,6 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
 
 from ..errors import BtAssemblyError, UsageError
 from ..protocols import BlockPose, CameraFrame
@@ -60,6 +59,7 @@ from .kinematics import HOME_Q, TCP_SITE, ArmKinematics
 from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
+from .physics import load_physics
 from .servo import ArmController
 
 BLOCKS = ("black", "blue", "red", "green")
@@ -522,12 +522,6 @@ class AssemblyWorld:
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise SimulationError(f"physics diverged at t={self.data.time:.3f} s: non-finite "
                                   "state")
-
-
-def load_physics(path: str | Path) -> dm_mujoco.Physics:
-    """A scene file as a :class:`dm_control.mujoco.Physics` (``mujoco.MjModel.from_xml_path``
-    compiles it, so the model is the one a bare MuJoCo user gets)."""
-    return dm_mujoco.Physics.from_xml_path(str(path))
 
 
 def _validated(declared: tuple[Param, ...], params: dict[str, Any]) -> dict[str, Any]:

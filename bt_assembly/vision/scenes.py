@@ -30,6 +30,7 @@ import numpy as np
 from ..protocols import BlockPose, CameraFrame
 from ..sim.camera import CameraRig
 from ..sim.layout import LayoutConfig, sample_layout
+from ..sim.physics import before_rendering
 from ..sim.rotations import top_down_rotation
 from ..sim.world import BLOCKS, HEAVY_KEEP_OUT, AssemblyWorld
 
@@ -236,6 +237,7 @@ class ObservationRenderer:
     def block_masks(self) -> dict[str, np.ndarray]:
         """Boolean pixel masks of each block's geom in the last rendered observation (from a
         segmentation render of the same scene; for checking labels against pixels)."""
+        before_rendering()
         renderer = mujoco.Renderer(self._render_model, height=HEIGHT, width=WIDTH)
         try:
             renderer.enable_segmentation_rendering()
