@@ -59,6 +59,8 @@ pictures: $(STAMP)
 	$(BIN)/bt-assembly scene render assembly --seed 3 --camera wrist --out docs/wrist.png
 	$(BIN)/python bench/rig_plot.py
 	$(BIN)/bt-assembly scene record --out docs/scripted_task.gif
+	$(BIN)/bt-assembly run trees/assembly.yaml --seed 1 --quiet --log runs/demo/assembly.jsonl
+	$(BIN)/python -m bt_assembly.viewer.screenshot runs/demo/assembly.jsonl docs/viewer.png
 
 SLIP_WEIGHTS := bt_assembly/slip/weights
 SLIP_DETECTORS := heuristic svm random_forest rnn cnn lstm

@@ -92,6 +92,10 @@ class RecordedLoadCell:
     def load_cell_history(self, since_s: float) -> list[tuple[float, float]]:
         return [s for s in map(self._sample, range(self.ticks + 1)) if s[0] > since_s]
 
+    def telemetry(self) -> dict[str, Any]:
+        """The run log's ``world`` entry: the time and the load cell's reading."""
+        return {"time_s": round(self.time_s, 6), "load_cell_n": self.load_cell_n()}
+
 
 class _RecordedCellPlugin:
     @hookimpl

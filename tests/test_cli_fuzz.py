@@ -727,6 +727,7 @@ WORKERS: dict[tuple[str, ...], list[str]] = {
     ("eval",): ["bt_assembly.campaign.run_campaign",  # --faults: after the matrix was loaded
                 "bt_assembly.fault_campaign.run_campaign"],
     ("plot",): ["matplotlib.pyplot.subplots"],  # after the log was read and checked
+    ("view",): ["bt_assembly.viewer.server.ViewerServer.serve"],  # after the log was read
     ("scene", "render"): ["bt_assembly.cli.scene_commands._world"],
     ("scene", "record"): ["bt_assembly.sim.world.AssemblyWorld",
                           "bt_assembly.sim.scripted.run_scripted_assembly"],

@@ -33,12 +33,48 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return replay_log(args.log, printer, sys.stdout, EXIT_CODES)
 
 
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0-65535 (0: a free one), got {text!r}")
+    return port
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """``view LOG``: serve the run's page on this machine until Ctrl-C."""
+    from ..viewer.server import ViewerServer
+
+    try:
+        server = ViewerServer(args.log, port=args.port)
+    except OSError as error:
+        raise UsageError(f"view: cannot serve on 127.0.0.1:{args.port}: {error.strerror}") \
+            from None
+    print(f"bt-assembly viewer: {server.url} (Ctrl-C to stop)", flush=True)
+    if args.open:
+        import webbrowser
+
+        webbrowser.open(server.url)
+    server.serve()
+    return 0
+
+
 def add_parsers(sub) -> None:
-    """Add ``plot`` and ``replay`` to ``sub``, the main command's subparsers."""
+    """Add ``plot``, ``view`` and ``replay`` to ``sub``, the main command's subparsers."""
     p = sub.add_parser("plot", help="draw the paper's Fig. 9 from a run log")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("view", help="look at a run log in a local web page (tree, timeline, "
+                       "blackboard, force)")
+    p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
+    p.add_argument("--port", type=_port, default=0, metavar="N",
+                   help="the port on 127.0.0.1 (default: a free one)")
+    p.add_argument("--open", action="store_true", help="open the page in a browser")
+    p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("replay", help="print a run again from its JSONL log")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")

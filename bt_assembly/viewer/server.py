@@ -1,0 +1,176 @@
+"""The viewer's local web server: one page, its two static files and the run log as JSON.
+
+:class:`ViewerServer` binds ``127.0.0.1`` only, on a free port unless one is given, and answers
+exactly these paths, whatever else a request names (no path from a URL ever reaches the file
+system, so there is nothing to traverse):
+
+- ``/``: the page (``static/index.html``);
+- ``/static/app.js``, ``/static/style.css``: its script and style, from the installed package;
+- ``/api/run``: the run log given on the command line, read once with the run-log reader's
+  bounds (:func:`bt_assembly.runlog.numbered_records`), as ``{"header", "ticks", "end",
+  "file"}``.
+
+A request from an address that is not a loopback address is refused (403) before it is read;
+every other path is 404. The server is a standard-library ``ThreadingHTTPServer`` in a daemon
+thread: nothing to install, nothing served from a CDN, so the page works offline.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import math
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..runlog import numbered_records
+
+#: The static files the page loads, by URL path: (package file, content type).
+STATIC = {
+    "/": ("index.html", "text/html; charset=utf-8"),
+    "/static/app.js": ("app.js", "text/javascript; charset=utf-8"),
+    "/static/style.css": ("style.css", "text/css; charset=utf-8"),
+}
+
+
+def load_run(path: str | Path) -> dict[str, Any]:
+    """A run log as the page reads it: the header, the tick records in order, the end record.
+
+    Raises:
+        UsageError: what the run-log reader raises for a file that is not a run log.
+    """
+    header: dict[str, Any] = {}
+    ticks: list[dict[str, Any]] = []
+    end: dict[str, Any] | None = None
+    for _, record in numbered_records(path):
+        kind = record.get("type")
+        if kind == "header":
+            header = record
+        elif kind == "tick":
+            ticks.append(record)
+        elif kind == "end":
+            end = record
+    return {"file": str(path), "header": header, "ticks": ticks, "end": end}
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with each non-finite float as its text (``"NaN"``, ``"Infinity"``,
+    ``"-Infinity"``): a run log may hold them (Python's JSON writes NaN), a browser's
+    ``JSON.parse`` refuses them."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return "NaN" if value != value else ("Infinity" if value > 0 else "-Infinity")
+    if isinstance(value, dict):
+        return {key: strict_json(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [strict_json(item) for item in value]
+    return value
+
+
+def _static(name: str) -> bytes:
+    return resources.files("bt_assembly.viewer").joinpath("static", name).read_bytes()
+
+
+def is_loopback(address: str) -> bool:
+    """Whether ``address`` (an IPv4 or IPv6 text) is a loopback address."""
+    try:
+        return ipaddress.ip_address(address.split("%", 1)[0]).is_loopback
+    except ValueError:
+        return False
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server: _Server
+
+    def log_message(self, format: str, *args: Any) -> None:
+        pass  # the console belongs to the command, not to every request
+
+    def _send(self, status: HTTPStatus, body: bytes, content_type: str) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", content_type)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.end_headers()
+        self.wfile.write(body)
+
+    def do_GET(self) -> None:
+        if not is_loopback(self.client_address[0]):
+            self._send(HTTPStatus.FORBIDDEN, b"local connections only\n", "text/plain")
+            return
+        path = self.path.split("?", 1)[0]
+        if path in STATIC:
+            name, content_type = STATIC[path]
+            self._send(HTTPStatus.OK, _static(name), content_type)
+        elif path == "/api/run":
+            self._send(HTTPStatus.OK, self.server.run_json, "application/json")
+        elif path == "/favicon.ico":
+            self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
+        else:
+            self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
+
+
+class _Server(ThreadingHTTPServer):
+    daemon_threads = True
+    run_json: bytes = b"{}"
+
+    def verify_request(self, request: Any, client_address: Any) -> bool:
+        return is_loopback(str(client_address[0]))
+
+
+class ViewerServer:
+    """Serve one run log's page on ``host:port`` (``port`` 0: a free one).
+
+    Args:
+        log: the run log file.
+        host: the address to bind: a loopback address only.
+        port: the port, 0 for a free one.
+
+    Raises:
+        UsageError: for a file that is not a run log.
+        ValueError: for a host that is not a loopback address.
+    """
+
+    def __init__(self, log: str | Path, host: str = "127.0.0.1", port: int = 0):
+        if not is_loopback(host):
+            raise ValueError(f"the viewer serves this machine only; {host!r} is not a "
+                             f"loopback address")
+        run = load_run(log)
+        self._server = _Server((host, port), _Handler)
+        self._server.run_json = json.dumps(strict_json(run), separators=(",", ":"),
+                                           allow_nan=False).encode("utf-8")
+        self._thread: threading.Thread | None = None
+
+    @property
+    def url(self) -> str:
+        host, port = self._server.server_address[:2]
+        return f"http://{host}:{port}/"
+
+    def serve(self) -> None:
+        """Serve in this thread until interrupted (Ctrl-C), then close."""
+        try:
+            self._server.serve_forever()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self._server.server_close()
+
+    def start(self) -> ViewerServer:
+        """Serve in a daemon thread; returns self."""
+        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True,
+                                        name="bt-assembly-viewer")
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._server.shutdown()
+        self._server.server_close()
+
+    def __enter__(self) -> ViewerServer:
+        return self.start()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()

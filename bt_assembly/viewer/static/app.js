@@ -1,0 +1,280 @@
+// bt-assembly viewer: a recorded run, tick by tick (served by bt_assembly/viewer/server.py).
+// Every value shown is read from the run log's records; nothing is fetched but /api/run.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+
+// The last [tick, value] of a change list at or before `tick` (the list is in tick order).
+function lastAt(changes, tick, initial) {
+  let lo = 0, hi = changes.length - 1, found = -1;
+  while (lo <= hi) {
+    const mid = (lo + hi) >> 1;
+    if (changes[mid][0] <= tick) { found = mid; lo = mid + 1; } else { hi = mid - 1; }
+  }
+  return found < 0 ? initial : changes[found][1];
+}
+
+function text(value) {
+  if (typeof value === "string") return value;
+  return JSON.stringify(value);
+}
+
+class Viewer {
+  constructor(run) {
+    this.run = run;
+    this.ticks = run.ticks;
+    this.period = (run.header.tree && run.header.tree.tick_period_s) || 0.05;
+    this.skeleton = run.header.skeleton || [];
+    this.status = {}; this.feedback = {}; this.board = {};
+    this.initialBoard = run.header.blackboard || {};
+    this.params = {};
+    this.events = [];
+    this.force = [];
+    this.collapsed = new Set();
+    this.tick = 0;
+    this.timer = null;
+    this.index();
+  }
+
+  index() {
+    for (const node of this.skeleton) { this.status[node.path] = []; this.feedback[node.path] = []; }
+    for (const key of Object.keys(this.initialBoard)) this.board[key] = [];
+    const walk = (spec) => {
+      if (!spec) return;
+      this.params[spec.path] = {type: spec.type, params: spec.params,
+                                conditions: spec.conditions, remap: spec.remap};
+      for (const group of Object.values(spec.children || {})) group.forEach(walk);
+    };
+    walk(this.run.header.tree && this.run.header.tree.root);
+    this.ticks.forEach((record, i) => {
+      for (const [path, status] of Object.entries(record.changed || {})) {
+        (this.status[path] = this.status[path] || []).push([i, status]);
+      }
+      for (const [path, message] of Object.entries(record.feedback || {})) {
+        (this.feedback[path] = this.feedback[path] || []).push([i, message]);
+      }
+      for (const [key, value] of Object.entries(record.blackboard || {})) {
+        (this.board[key] = this.board[key] || []).push([i, value]);
+      }
+      for (const event of record.events || []) {
+        this.events.push({tick: i, time_s: record.time_s, kind: event.kind, node: event.node,
+                          message: event.message});
+      }
+      if (record.world && typeof record.world.load_cell_n === "number") {
+        this.force.push([record.time_s + this.period, record.world.load_cell_n]);
+      }
+    });
+  }
+
+  statusAt(path, tick) { return lastAt(this.status[path] || [], tick, "INVALID"); }
+
+  runningSeconds(path, tick) {
+    let total = 0, since = null;
+    for (const [i, status] of this.status[path] || []) {
+      if (i > tick) break;
+      if (status === "RUNNING" && since === null) since = i;
+      if (status !== "RUNNING" && since !== null) { total += i - since; since = null; }
+    }
+    if (since !== null) total += tick + 1 - since;
+    return total * this.period;
+  }
+
+  // -- drawing -------------------------------------------------------------------------------
+
+  build() {
+    const header = this.run.header;
+    $("title").textContent = `${(header.tree && header.tree.name) || "run"} (seed ${header.seed})`;
+    $("outcome").textContent = this.run.end ? `outcome: ${this.run.end.outcome}` : "no end record";
+    const slider = $("tick");
+    slider.max = Math.max(0, this.ticks.length - 1);
+    slider.addEventListener("input", () => this.show(Number(slider.value)));
+    this.buildTree();
+    this.buildMarks();
+    this.buildPlot();
+    $("play").addEventListener("click", () => this.toggle());
+    $("filter").addEventListener("input", () => this.showBoard());
+    document.addEventListener("keydown", (event) => {
+      if (event.target === $("filter")) return;
+      if (event.key === "ArrowRight") { this.show(this.tick + 1); event.preventDefault(); }
+      else if (event.key === "ArrowLeft") { this.show(this.tick - 1); event.preventDefault(); }
+      else if (event.key === " ") { this.toggle(); event.preventDefault(); }
+    });
+    this.show(0);
+  }
+
+  buildTree() {
+    const tree = $("tree");
+    tree.textContent = "";
+    const paths = this.skeleton.map((n) => n.path);
+    this.skeleton.forEach((node) => {
+      const row = document.createElement("div");
+      row.className = "node";
+      row.dataset.path = node.path;
+      row.style.paddingLeft = `${node.depth * 1.2}em`;
+      const parent = paths.some((p) => p.startsWith(node.path + "/"));
+      const toggle = document.createElement("span");
+      toggle.className = "toggle";
+      toggle.textContent = parent ? "▾" : "";
+      const badge = document.createElement("span");
+      badge.className = "status INVALID";
+      const name = document.createElement("span");
+      name.className = "name";
+      name.textContent = `${node.name}  (${node.shape})`;
+      row.append(toggle, badge, name);
+      toggle.addEventListener("click", (event) => {
+        event.stopPropagation();
+        if (this.collapsed.has(node.path)) this.collapsed.delete(node.path);
+        else this.collapsed.add(node.path);
+        toggle.textContent = this.collapsed.has(node.path) ? "▸" : "▾";
+        this.showTree();
+      });
+      row.addEventListener("click", () => { this.selected = node.path; this.showTree(); });
+      tree.append(row);
+    });
+  }
+
+  buildMarks() {
+    const marks = $("marks");
+    const last = Math.max(1, this.ticks.length - 1);
+    const byTick = new Map();
+    for (const event of this.events) {
+      if (!byTick.has(event.tick)) byTick.set(event.tick, []);
+      byTick.get(event.tick).push(event);
+    }
+    const rank = ["slip", "fault", "detector_fault", "sensor_fault"];
+    for (const [tick, events] of byTick) {
+      const kinds = [...new Set(events.map((e) => e.kind))];
+      const first = rank.find((k) => kinds.includes(k)) || kinds[0];
+      const mark = document.createElement("span");
+      mark.className = `mark ${first}`;
+      mark.style.left = `${(100 * tick) / last}%`;
+      mark.title = events.map((e) => `${e.kind} at ${e.time_s.toFixed(2)} s: ${e.message}`)
+        .join("\n");
+      mark.dataset.tick = tick;
+      mark.dataset.kinds = kinds.join(" ");
+      mark.addEventListener("click", () => this.show(tick));
+      marks.append(mark);
+    }
+    const list = $("events");
+    this.events.forEach((event, i) => {
+      const item = document.createElement("li");
+      item.dataset.index = i;
+      item.textContent = `t=${event.time_s.toFixed(2)} s [${event.kind}] ${event.node}: ${event.message}`;
+      item.addEventListener("click", () => this.show(event.tick));
+      list.append(item);
+    });
+  }
+
+  buildPlot() {
+    const svg = $("plot");
+    const ns = "http://www.w3.org/2000/svg";
+    svg.textContent = "";
+    const end = (this.ticks.length + 1) * this.period;
+    const values = this.force.map((p) => p[1]);
+    const low = Math.min(0, ...values), high = Math.max(1, ...values);
+    this.x = (t) => (600 * t) / end;
+    const y = (f) => 170 - (160 * (f - low)) / (high - low);
+    const line = document.createElementNS(ns, "polyline");
+    line.setAttribute("points", this.force.map(([t, f]) => `${this.x(t)},${y(f)}`).join(" "));
+    line.setAttribute("fill", "none");
+    line.setAttribute("stroke", "#1f77b4");
+    line.setAttribute("id", "force");
+    const cursor = document.createElementNS(ns, "line");
+    cursor.setAttribute("id", "cursor");
+    cursor.setAttribute("y1", "0"); cursor.setAttribute("y2", "180");
+    cursor.setAttribute("stroke", "#d62728");
+    const label = document.createElementNS(ns, "text");
+    label.setAttribute("x", "4"); label.setAttribute("y", "14"); label.setAttribute("font-size", "12");
+    label.textContent = this.force.length ? `load cell, ${low.toFixed(1)}-${high.toFixed(1)} N`
+                                          : "no load-cell telemetry in this log";
+    svg.append(line, cursor, label);
+  }
+
+  show(tick) {
+    this.tick = Math.max(0, Math.min(this.ticks.length - 1, tick));
+    $("tick").value = this.tick;
+    const record = this.ticks[this.tick] || {time_s: 0};
+    $("clock").textContent = `tick ${this.tick}, ${record.time_s.toFixed(2)} s`;
+    document.body.dataset.tick = this.tick;
+    this.showTree();
+    this.showBoard();
+    const time = record.time_s + this.period;
+    const cursor = $("cursor");
+    if (cursor) {
+      cursor.setAttribute("x1", this.x(time)); cursor.setAttribute("x2", this.x(time));
+      cursor.dataset.time = time.toFixed(3);
+    }
+    for (const item of $("events").children) {
+      item.classList.toggle("current", this.events[item.dataset.index].tick === this.tick);
+    }
+  }
+
+  showTree() {
+    const hidden = [...this.collapsed];
+    for (const row of $("tree").children) {
+      const path = row.dataset.path;
+      const status = this.statusAt(path, this.tick);
+      row.dataset.status = status;
+      const badge = row.querySelector(".status");
+      badge.className = `status ${status}`;
+      badge.textContent = status;
+      row.hidden = hidden.some((p) => path.startsWith(p + "/"));
+      row.classList.toggle("selected", path === this.selected);
+    }
+    const details = $("details");
+    details.textContent = "";
+    if (this.selected) {
+      const spec = this.params[this.selected] || {};
+      const pre = document.createElement("pre");
+      pre.textContent = [
+        `${this.selected} (${spec.type || "?"})`,
+        `status: ${this.statusAt(this.selected, this.tick)}`,
+        `feedback: ${lastAt(this.feedback[this.selected] || [], this.tick, "")}`,
+        `RUNNING for ${this.runningSeconds(this.selected, this.tick).toFixed(2)} s so far`,
+        `params: ${JSON.stringify(spec.params || {})}`,
+        spec.conditions ? `conditions: ${JSON.stringify(spec.conditions)}` : "",
+        spec.remap ? `remap: ${JSON.stringify(spec.remap)}` : "",
+      ].filter(Boolean).join("\n");
+      details.append(pre);
+    }
+  }
+
+  showBoard() {
+    const filter = $("filter").value.trim();
+    const body = $("blackboard").querySelector("tbody");
+    body.textContent = "";
+    for (const key of Object.keys(this.board).sort()) {
+      if (filter && !key.includes(filter)) continue;
+      const changes = this.board[key];
+      const initial = key in this.initialBoard ? this.initialBoard[key] : undefined;
+      const value = lastAt(changes, this.tick, initial);
+      if (value === undefined) continue;
+      const row = document.createElement("tr");
+      row.dataset.key = key;
+      row.classList.toggle("changed", changes.some(([i]) => i === this.tick));
+      const name = document.createElement("td"); name.textContent = key;
+      const cell = document.createElement("td"); cell.textContent = text(value);
+      row.append(name, cell);
+      body.append(row);
+    }
+  }
+
+  toggle() {
+    if (this.timer !== null) {
+      clearInterval(this.timer); this.timer = null; $("play").textContent = "play"; return;
+    }
+    $("play").textContent = "pause";
+    const speed = Number($("speed").value) || 1;
+    this.timer = setInterval(() => {
+      if (this.tick >= this.ticks.length - 1) { this.toggle(); return; }
+      this.show(this.tick + 1);
+    }, Math.max(5, (1000 * this.period) / speed));
+  }
+}
+
+fetch("/api/run").then((response) => response.json()).then((run) => {
+  const viewer = new Viewer(run);
+  viewer.build();
+  window.viewer = viewer;
+  document.body.dataset.ready = "true";
+});

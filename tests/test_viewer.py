@@ -1,0 +1,173 @@
+"""bt-assembly view: the local server (what it serves, to whom) and, in headless Chromium, the
+page itself: scrubbing to a slip declaration shows the guard FAILURE, the corrective action
+RUNNING, slip_declared on the blackboard and the force cursor at that time."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import shutil
+import types
+from pathlib import Path
+
+import pytest
+
+from bt_assembly import hookimpl
+from bt_assembly.errors import UsageError
+from bt_assembly.runlog import JsonlLog
+from bt_assembly.testing import recorded_cell_registry, run_tree
+from bt_assembly.viewer.server import ViewerServer, is_loopback, load_run
+
+from conftest import BelowDetector, cli
+
+TREE = """\
+version: 1
+scene: {name: recorded_cell, params: {readings: [3, 3, 3, 3, 3, 3, 3, 3, 0.5, 0.5, 0.5, 0.5]}}
+plugins:
+  slip_detector: below
+  slip_aggregator: {name: vote, params: {window: 2, threshold: 2}}
+blackboard: {grasp_settled: true}
+root:
+  selector:
+    name: push_with_recovery
+    memory: true
+    children:
+      - parallel:
+          name: guarded_push
+          policy: success_on_one
+          children:
+            - scripted: {name: push, script: "running*40,success"}
+            - slip_guard: {settle_ticks: 0, lost_fraction: 0, step_fraction: 0}
+      - sequence:
+          name: corrective_action
+          memory: true
+          children:
+            - log: {message: "slip declared: recovering"}
+            - scripted: {name: release, script: "running*6,success"}
+"""
+
+
+@pytest.fixture(scope="module")
+def run_log(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("viewer") / "run.jsonl"
+    plugin = types.SimpleNamespace(bt_assembly_register_slip_detectors=hookimpl(
+        lambda register: register("below", BelowDetector)))
+    result, _ = run_tree(TREE, recorded_cell_registry(("below", plugin)),
+                         observers=[JsonlLog(str(path))])
+    assert result.outcome == "SUCCESS"
+    return path
+
+
+def get(url: str, path: str) -> tuple[int, bytes]:
+    host, port = url.split("//")[1].rstrip("/").split(":")
+    connection = http.client.HTTPConnection(host, int(port), timeout=10)
+    connection.request("GET", path)
+    response = connection.getresponse()
+    return response.status, response.read()
+
+
+def test_it_serves_the_page_its_files_and_the_run_and_nothing_else(run_log):
+    with ViewerServer(run_log) as server:
+        assert server.url.startswith("http://127.0.0.1:")
+        status, page = get(server.url, "/")
+        assert status == 200 and b"/static/app.js" in page
+        assert get(server.url, "/static/app.js")[0] == 200
+        status, body = get(server.url, "/api/run")
+        run = json.loads(body)  # strict JSON: the log's NaN probabilities are text
+        assert status == 200 and run["end"]["outcome"] == "SUCCESS"
+        assert "NaN" in body.decode() and len(run["ticks"]) == run["end"]["ticks"]
+        for path in ("/static/../server.py", "/static/%2e%2e/server.py", "/../../etc/passwd",
+                     "/static/index.html/..", "/api/run/../../x", "//etc/passwd",
+                     f"/{run_log}", "/static/"):
+            assert get(server.url, path)[0] == 404, path
+
+
+def test_it_binds_and_answers_loopback_only(run_log):
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("127.8.9.10")
+    assert not is_loopback("192.168.1.5") and not is_loopback("0.0.0.0")
+    assert not is_loopback("not an address")
+    with pytest.raises(ValueError, match="not a loopback address"):
+        ViewerServer(run_log, host="0.0.0.0")
+    server = ViewerServer(run_log)
+    try:
+        assert not server._server.verify_request(None, ("10.0.0.7", 5555))
+        assert server._server.verify_request(None, ("127.0.0.1", 5555))
+    finally:
+        server._server.server_close()
+
+
+def test_a_file_that_is_not_a_run_log_is_a_one_line_error(tmp_path):
+    bad = tmp_path / "notes.txt"
+    bad.write_text("hello\n")
+    with pytest.raises(UsageError, match=r"notes\.txt:1: not a JSON line"):
+        load_run(bad)
+    result = cli("view", str(bad))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert cli("view", str(bad), "--port", "70000").returncode == 2
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def page(run_log):
+    if CHROMIUM is None:
+        pytest.skip("no Chromium: install Debian's chromium package (apt-get install "
+                    "chromium) for the viewer's browser tests")
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is a dev "
+                                   "dependency: pip install -e '.[dev]'")
+    with ViewerServer(run_log) as server, sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync", "--no-first-run"])
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        errors: list[str] = []
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        page.errors = errors
+        yield page
+        browser.close()
+
+
+def node(page, name: str):
+    return page.locator(f'.node[data-path$="/{name}"]')
+
+
+def test_scrubbing_to_the_declaration_shows_the_guard_failed_and_the_recovery_running(
+        page, run_log):
+    run = load_run(run_log)
+    declared = next(i for i, r in enumerate(run["ticks"]) for e in r["events"]
+                    if e["kind"] == "slip")
+    page.locator(".mark[data-kinds~=slip]").click()
+    assert page.locator("body").get_attribute("data-tick") == str(declared)
+    assert node(page, "slip_guard").get_attribute("data-status") == "FAILURE"
+    assert node(page, "corrective_action").get_attribute("data-status") == "RUNNING"
+    row = page.locator('#blackboard tr[data-key="slip_declared"]')
+    assert row.locator("td").nth(1).inner_text() == "true"
+    assert "changed" in row.get_attribute("class")
+    expected = run["ticks"][declared]["time_s"] + 0.05
+    assert float(page.locator("#cursor").get_attribute("data-time")) == pytest.approx(expected)
+    assert page.errors == []
+
+
+def test_the_keyboard_the_filter_and_collapsing(page):
+    page.locator("#tick").focus()
+    start = int(page.locator("body").get_attribute("data-tick"))
+    page.keyboard.press("ArrowRight")
+    assert int(page.locator("body").get_attribute("data-tick")) == start + 1
+    page.keyboard.press("ArrowLeft")
+    assert int(page.locator("body").get_attribute("data-tick")) == start
+    page.locator("#filter").fill("slip_")
+    keys = page.locator("#blackboard tr").evaluate_all("rows => rows.map(r => r.dataset.key)")
+    assert keys and all(k.startswith("slip_") for k in keys)
+    page.locator("#filter").fill("")
+    guarded = page.locator('.node[data-path$="/guarded_push"] .toggle')
+    guarded.click()
+    assert node(page, "slip_guard").is_hidden()
+    guarded.click()
+    assert node(page, "slip_guard").is_visible()
+    node(page, "slip_guard").click()
+    assert "slip_guard (slip_guard)" in page.locator("#details").inner_text()
+    assert page.errors == []
