@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_slip_stream.py
 	$(BIN)/python bench/bench_slip_guard.py
 	$(BIN)/python bench/bench_slip_domains.py
+	$(BIN)/python bench/bench_viewer.py
 
 docs: $(STAMP)
 	$(BIN)/python -m bt_assembly.tree.reference README.md

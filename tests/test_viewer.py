@@ -171,3 +171,18 @@ def test_the_keyboard_the_filter_and_collapsing(page):
     node(page, "slip_guard").click()
     assert "slip_guard (slip_guard)" in page.locator("#details").inner_text()
     assert page.errors == []
+
+
+def test_a_cut_off_log_is_shown_with_a_message(run_log, tmp_path, monkeypatch, capsys):
+    from bt_assembly.cli import main
+
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text("".join(run_log.read_text().splitlines(keepends=True)[:-3]))
+    with ViewerServer(cut) as server:
+        run = json.loads(get(server.url, "/api/run")[1])
+        assert run["end"] is None and run["ticks"]
+    monkeypatch.setattr(ViewerServer, "serve", lambda self: self._server.server_close())
+    assert main(["view", str(cut)]) == 0
+    captured = capsys.readouterr()
+    assert "no end record: the run was cut off" in captured.err
+    assert captured.out.startswith("bt-assembly viewer: http://127.0.0.1:")

@@ -52,6 +52,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     except OSError as error:
         raise UsageError(f"view: cannot serve on 127.0.0.1:{args.port}: {error.strerror}") \
             from None
+    if server.run["end"] is None:
+        print(f"{args.log}: no end record: the run was cut off (the page shows what it "
+              f"holds)", file=sys.stderr)
     print(f"bt-assembly viewer: {server.url} (Ctrl-C to stop)", flush=True)
     if args.open:
         import webbrowser

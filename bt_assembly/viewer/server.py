@@ -70,6 +70,21 @@ def strict_json(value: Any) -> Any:
     return value
 
 
+def _dumps(value: Any) -> str:
+    """Strict JSON of one record: at C speed, unless it holds a non-finite float."""
+    try:
+        return json.dumps(value, separators=(",", ":"), allow_nan=False)
+    except ValueError:
+        return json.dumps(strict_json(value), separators=(",", ":"), allow_nan=False)
+
+
+def run_payload(run: dict[str, Any]) -> bytes:
+    """The ``/api/run`` body: :func:`load_run`'s result as strict JSON, record by record."""
+    ticks = ",".join(_dumps(record) for record in run["ticks"])
+    return (f'{{"file":{_dumps(run["file"])},"header":{_dumps(run["header"])},'
+            f'"ticks":[{ticks}],"end":{_dumps(run["end"])}}}').encode()
+
+
 def _static(name: str) -> bytes:
     return resources.files("bt_assembly.viewer").joinpath("static", name).read_bytes()
 
@@ -139,9 +154,10 @@ class ViewerServer:
             raise ValueError(f"the viewer serves this machine only; {host!r} is not a "
                              f"loopback address")
         run = load_run(log)
+        #: the run as served: ``{"file", "header", "ticks", "end"}`` (``end`` None: cut off)
+        self.run = run
         self._server = _Server((host, port), _Handler)
-        self._server.run_json = json.dumps(strict_json(run), separators=(",", ":"),
-                                           allow_nan=False).encode("utf-8")
+        self._server.run_json = run_payload(run)
         self._thread: threading.Thread | None = None
 
     @property
