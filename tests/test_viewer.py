@@ -186,3 +186,59 @@ def test_a_cut_off_log_is_shown_with_a_message(run_log, tmp_path, monkeypatch, c
     captured = capsys.readouterr()
     assert "no end record: the run was cut off" in captured.err
     assert captured.out.startswith("bt-assembly viewer: http://127.0.0.1:")
+
+
+class Slow:
+    """A tick observer that makes a run last: 40 ms a tick."""
+
+    def on_start(self, header):
+        pass
+
+    def on_tick(self, record):
+        import time
+
+        time.sleep(0.04)
+
+    def on_end(self, summary):
+        pass
+
+
+def test_a_live_run_updates_the_page(page, registry):
+    import threading
+
+    from bt_assembly.runner import Runner
+    from bt_assembly.tree.loader import load_tree_text
+    from bt_assembly.viewer.server import LiveRun
+
+    spec = load_tree_text("version: 1\nroot: {sequence: {memory: true, children: ["
+                          "{wait: {ticks: 40}}, {log: {message: done}}]}}\n", registry)
+    live = LiveRun()
+    runner = Runner(spec, registry, observers=[live, Slow()])
+    thread = threading.Thread(target=runner.run, args=(100,))
+    with ViewerServer(live=live) as server:
+        thread.start()
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        assert page.locator("body").get_attribute("data-live") == "true"
+        first = int(page.locator("body").get_attribute("data-tick"))
+        page.wait_for_function("document.getElementById('outcome').textContent"
+                               ".startsWith('outcome:')", timeout=20_000)
+        thread.join()
+        last = int(page.locator("body").get_attribute("data-tick"))
+        assert last == len(live.ticks) - 1 and last > first  # it followed the newest tick
+        assert page.locator("#outcome").inner_text() == "outcome: SUCCESS"
+        assert page.locator(".node[data-path$='/log']").get_attribute("data-status") == \
+            "SUCCESS"
+    assert page.errors == []
+
+
+def test_run_view_serves_while_the_run_goes_on(monkeypatch, capsys):
+    from bt_assembly.cli import main
+
+    served = []
+    monkeypatch.setattr(ViewerServer, "wait", lambda self: served.append(self.url) or
+                        self.stop())
+    assert main(["run", "demo", "--quiet", "--view"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("bt-assembly viewer: http://127.0.0.1:") and served
+    assert f"the viewer stays at {served[0]} until Ctrl-C" in out

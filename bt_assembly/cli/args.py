@@ -62,6 +62,17 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def port_number(text: str) -> int:
+    """A TCP port, 0-65535 (0: a free one, chosen when the server binds)."""
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0-65535 (0: a free one), got {text!r}")
+    return port
+
+
 def positive_int(text: str) -> int:
     """An integer >= 1 (sizes, episodes, epochs)."""
     value = non_negative_int(text)

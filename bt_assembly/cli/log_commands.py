@@ -10,7 +10,7 @@ from ..console import ConsolePrinter
 from ..errors import UsageError
 from ..runlog import replay_log
 from ..runner import EXIT_CODES
-from .args import display_options
+from .args import display_options, port_number
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -31,16 +31,6 @@ def cmd_replay(args: argparse.Namespace) -> int:
                               unicode=not args.ascii, color=sys.stdout.isatty())
 
     return replay_log(args.log, printer, sys.stdout, EXIT_CODES)
-
-
-def _port(text: str) -> int:
-    try:
-        port = int(text)
-    except ValueError:
-        port = -1
-    if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"a port is 0-65535 (0: a free one), got {text!r}")
-    return port
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -74,7 +64,7 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("view", help="look at a run log in a local web page (tree, timeline, "
                        "blackboard, force)")
     p.add_argument("log", metavar="LOG", help="a run log written by 'run --log'")
-    p.add_argument("--port", type=_port, default=0, metavar="N",
+    p.add_argument("--port", type=port_number, default=0, metavar="N",
                    help="the port on 127.0.0.1 (default: a free one)")
     p.add_argument("--open", action="store_true", help="open the page in a browser")
     p.set_defaults(func=cmd_view)

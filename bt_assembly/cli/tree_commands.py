@@ -27,6 +27,7 @@ from .args import (
     chosen_registry,
     display_options,
     non_negative_int,
+    port_number,
     print_error,
     write_text,
     writing,
@@ -279,7 +280,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if log is not None:
         log.open()  # an unwritable --log fails now, not after the run
-    result = runner.run(args.max_ticks, step=step)
+    viewer = _live_viewer(runner, args.view_port) if args.view else None
+    try:
+        result = runner.run(args.max_ticks, step=step)
+    except BaseException:
+        if viewer is not None:
+            viewer.stop()
+        raise
     if recorder is not None and recorder.frames:
         with writing(args.video):
             video = recorder.save(args.video, speed=8.0)
@@ -293,7 +300,26 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print(f"plot: {plot_run(args.log, args.plot)}")
             except ValueError as error:
                 raise UsageError(str(error)) from None
+    if viewer is not None:
+        print(f"the run ended ({result.outcome}); the viewer stays at {viewer.url} until Ctrl-C",
+              flush=True)
+        viewer.wait()
     return result.exit_code
+
+
+def _live_viewer(runner: Any, port: int) -> Any:
+    """``run --view``: the viewer of this run, serving while it goes on."""
+    from ..viewer.server import LiveRun, ViewerServer
+
+    live = LiveRun()
+    runner.observers.append(live)
+    try:
+        server = ViewerServer(live=live, port=port).start()
+    except OSError as error:
+        raise UsageError(f"--view: cannot serve on 127.0.0.1:{port}: {error.strerror}") \
+            from None
+    print(f"bt-assembly viewer: {server.url} (follows the run)", flush=True)
+    return server
 
 
 def add_parsers(sub) -> None:
@@ -345,6 +371,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--watch", metavar="KEYS",
                    help="with --step: comma-separated blackboard keys printed at every tick")
     p.add_argument("--log", metavar="PATH", help="write the JSONL run log here")
+    p.add_argument("--view", action="store_true",
+                   help="show the run in a local web page while it goes on (bt-assembly view); "
+                   "after the run the page stays up until Ctrl-C")
+    p.add_argument("--view-port", type=port_number, default=0, metavar="N",
+                   help="with --view: the port on 127.0.0.1 (default: a free one)")
     p.add_argument("--video", metavar="FILE.gif",
                    help="film the run from the overview camera (a frame every 0.5 s)")
     p.add_argument("--plot", metavar="FILE.png",

@@ -8,7 +8,8 @@ system, so there is nothing to traverse):
 - ``/static/app.js``, ``/static/style.css``: its script and style, from the installed package;
 - ``/api/run``: the run log given on the command line, read once with the run-log reader's
   bounds (:func:`bt_assembly.runlog.numbered_records`), as ``{"header", "ticks", "end",
-  "file"}``.
+  "file"}``; for a live run (:class:`LiveRun`, ``run --view``) the records so far, and with
+  ``?since=K`` only the ticks from the K-th on (the page polls it and follows the newest).
 
 A request from an address that is not a loopback address is refused (403) before it is read;
 every other path is 404. The server is a standard-library ``ThreadingHTTPServer`` in a daemon
@@ -116,10 +117,15 @@ class _Handler(BaseHTTPRequestHandler):
         if not is_loopback(self.client_address[0]):
             self._send(HTTPStatus.FORBIDDEN, b"local connections only\n", "text/plain")
             return
-        path = self.path.split("?", 1)[0]
+        path, _, query = self.path.partition("?")
         if path in STATIC:
             name, content_type = STATIC[path]
             self._send(HTTPStatus.OK, _static(name), content_type)
+        elif path == "/api/run" and self.server.live is not None:
+            since = query[len("since="):] if query.startswith("since=") else "0"
+            self._send(HTTPStatus.OK, self.server.live.payload(int(since) if since.isdigit()
+                                                               and len(since) < 10 else 0),
+                       "application/json")
         elif path == "/api/run":
             self._send(HTTPStatus.OK, self.server.run_json, "application/json")
         elif path == "/favicon.ico":
@@ -131,33 +137,73 @@ class _Handler(BaseHTTPRequestHandler):
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
     run_json: bytes = b"{}"
+    live: LiveRun | None = None
 
     def verify_request(self, request: Any, client_address: Any) -> bool:
         return is_loopback(str(client_address[0]))
+
+
+class LiveRun:
+    """A tick observer that keeps the run's records for the page while the run goes on (add it
+    to the runner's observers and give it to :class:`ViewerServer` as ``live``)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.header: dict[str, Any] = {}
+        self.ticks: list[str] = []  # each tick record, already strict JSON
+        self.end: dict[str, Any] | None = None
+
+    def on_start(self, header: dict[str, Any]) -> None:
+        with self._lock:
+            self.header, self.ticks, self.end = header, [], None
+
+    def on_tick(self, record: dict[str, Any]) -> None:
+        text = _dumps(record)
+        with self._lock:
+            self.ticks.append(text)
+
+    def on_end(self, summary: dict[str, Any]) -> None:
+        with self._lock:
+            self.end = summary
+
+    def payload(self, since: int = 0) -> bytes:
+        """The ``/api/run`` body: the header, the ticks from ``since`` on, the end record (null
+        while the run goes on) and ``live: true``."""
+        with self._lock:
+            ticks, header, end = self.ticks[max(0, since):], self.header, self.end
+        return (f'{{"file":"(live)","live":true,"since":{max(0, since)},'
+                f'"header":{_dumps(header)},"ticks":[{",".join(ticks)}],'
+                f'"end":{_dumps(end)}}}').encode()
 
 
 class ViewerServer:
     """Serve one run log's page on ``host:port`` (``port`` 0: a free one).
 
     Args:
-        log: the run log file.
+        log: the run log file, or None with ``live``.
         host: the address to bind: a loopback address only.
         port: the port, 0 for a free one.
+        live: a run going on, instead of a log.
 
     Raises:
         UsageError: for a file that is not a run log.
         ValueError: for a host that is not a loopback address.
     """
 
-    def __init__(self, log: str | Path, host: str = "127.0.0.1", port: int = 0):
+    def __init__(self, log: str | Path | None = None, host: str = "127.0.0.1", port: int = 0,
+                 *, live: LiveRun | None = None):
         if not is_loopback(host):
             raise ValueError(f"the viewer serves this machine only; {host!r} is not a "
                              f"loopback address")
-        run = load_run(log)
-        #: the run as served: ``{"file", "header", "ticks", "end"}`` (``end`` None: cut off)
-        self.run = run
+        if (log is None) == (live is None):
+            raise ValueError("give a run log or a live run, one of the two")
+        #: the run as served: ``{"file", "header", "ticks", "end"}`` (``end`` None: cut off);
+        #: None for a live run
+        self.run = load_run(log) if log is not None else None
         self._server = _Server((host, port), _Handler)
-        self._server.run_json = run_payload(run)
+        self._server.live = live
+        if self.run is not None:
+            self._server.run_json = run_payload(self.run)
         self._thread: threading.Thread | None = None
 
     @property
@@ -173,6 +219,15 @@ class ViewerServer:
             pass
         finally:
             self._server.server_close()
+
+    def wait(self) -> None:
+        """Block until interrupted (Ctrl-C) while the server thread serves, then stop it."""
+        try:
+            threading.Event().wait()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
 
     def start(self) -> ViewerServer:
         """Serve in a daemon thread; returns self."""

@@ -25,11 +25,8 @@ class Viewer {
     this.ticks = run.ticks;
     this.period = (run.header.tree && run.header.tree.tick_period_s) || 0.05;
     this.skeleton = run.header.skeleton || [];
-    this.status = {}; this.feedback = {}; this.board = {};
     this.initialBoard = run.header.blackboard || {};
     this.params = {};
-    this.events = [];
-    this.force = [];
     this.collapsed = new Set();
     this.tick = 0;
     this.timer = null;
@@ -37,6 +34,7 @@ class Viewer {
   }
 
   index() {
+    this.status = {}; this.feedback = {}; this.board = {}; this.events = []; this.force = [];
     for (const node of this.skeleton) { this.status[node.path] = []; this.feedback[node.path] = []; }
     for (const key of Object.keys(this.initialBoard)) this.board[key] = [];
     const walk = (spec) => {
@@ -136,6 +134,8 @@ class Viewer {
 
   buildMarks() {
     const marks = $("marks");
+    marks.textContent = "";
+    $("events").textContent = "";
     const last = Math.max(1, this.ticks.length - 1);
     const byTick = new Map();
     for (const event of this.events) {
@@ -260,6 +260,33 @@ class Viewer {
     }
   }
 
+  // A live run's new ticks (run --view): index again, redraw, follow the newest tick unless
+  // the user moved away from it.
+  append(update) {
+    const following = this.tick >= this.ticks.length - 1;
+    if (!this.skeleton.length && update.header && update.header.skeleton) {
+      this.run.header = update.header;  // the page opened before the run started
+      this.skeleton = update.header.skeleton;
+      this.initialBoard = update.header.blackboard || {};
+      this.buildTree();
+    }
+    this.ticks.push(...update.ticks);
+    this.run.end = update.end;
+    this.index();
+    $("tick").max = Math.max(0, this.ticks.length - 1);
+    $("outcome").textContent = update.end ? `outcome: ${update.end.outcome}` : "live: running";
+    this.buildMarks();
+    this.buildPlot();
+    this.show(following ? this.ticks.length - 1 : this.tick);
+  }
+
+  poll() {
+    fetch(`/api/run?since=${this.ticks.length}`).then((r) => r.json()).then((update) => {
+      if (update.ticks.length || update.end) this.append(update);
+      if (!update.end) setTimeout(() => this.poll(), 300);
+    }).catch(() => setTimeout(() => this.poll(), 1000));
+  }
+
   toggle() {
     if (this.timer !== null) {
       clearInterval(this.timer); this.timer = null; $("play").textContent = "play"; return;
@@ -278,4 +305,9 @@ fetch("/api/run").then((response) => response.json()).then((run) => {
   viewer.build();
   window.viewer = viewer;
   document.body.dataset.ready = "true";
+  if (run.live) {
+    document.body.dataset.live = "true";
+    viewer.show(viewer.ticks.length - 1);  // a live page follows the newest tick
+    if (!run.end) { $("outcome").textContent = "live: running"; viewer.poll(); }
+  }
 });
