@@ -55,6 +55,8 @@ from .records import FolderLock, append_lines, atomic_write, check_folder_writab
 from .workers import process_pool, process_registry
 
 SUMMARY_FILE = "summary.json"
+#: The folder of a campaign's episode run logs (``eval --logs``).
+LOGS_DIR = "logs"
 
 
 #: The Wilson score interval of a success rate (95 %; no episodes: the whole range, (0, 1)).
@@ -233,7 +235,7 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
                  engine: str = "local", address: str | None = None, overwrite: bool = False,
                  plugins: str | None = None,
                  progress: Callable[[int, int], None] | None = None,
-                 warn: Callable[[str], None] = _warn) -> dict[str, Any]:
+                 warn: Callable[[str], None] = _warn, logs: bool = False) -> dict[str, Any]:
     """Run (or finish) a campaign into ``out_dir`` and return its summary.
 
     Before the first episode: ``out_dir`` is created and proven writable, the worker count
@@ -257,6 +259,9 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
         plugins: restrict plugin loading, as ``--plugins``.
         progress: ``progress(done, total)`` after each episode.
         warn: called with each one-line warning (quarantined records, fewer workers).
+        logs: also write each episode run this time as a run log,
+            ``out_dir/logs/seed_SEED.jsonl`` (``bt-assembly view out_dir`` opens them); the
+            campaign's identity and records do not change.
 
     Raises:
         UsageError: for an unwritable folder, too many workers, a folder locked by another
@@ -270,13 +275,13 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, workers: int = 1,
     header = campaign.header(process_registry(plugins))
     with FolderLock(out):
         return _run_locked(campaign, out, header, workers, engine, address, overwrite, plugins,
-                           progress, warn)
+                           progress, warn, logs)
 
 
 def _run_locked(campaign: Campaign, out: Path, header: dict[str, Any], workers: int,
                 engine: str, address: str | None, overwrite: bool, plugins: str | None,
                 progress: Callable[[int, int], None] | None,
-                warn: Callable[[str], None]) -> dict[str, Any]:
+                warn: Callable[[str], None], logs: bool = False) -> dict[str, Any]:
     """:func:`run_campaign` once the folder is locked: read, run what is missing, summarize."""
     path = out / EPISODES_FILE
     records = read_done(path, header, overwrite, warn)
@@ -297,6 +302,9 @@ def _run_locked(campaign: Campaign, out: Path, header: dict[str, Any], workers: 
     options = {"push_target_m": campaign.push_target_m, "plugins": plugins,
                "faults": (str(Path(campaign.faults).resolve()), campaign.scenario)
                if campaign.faults else None}
+    if logs:
+        (out / LOGS_DIR).mkdir(exist_ok=True)
+        options["log_dir"] = str((out / LOGS_DIR).resolve())
     if engine == "ray":
         _run_ray(campaign.tree, todo, options, address, finish)
     else:
@@ -309,7 +317,16 @@ def _run_locked(campaign: Campaign, out: Path, header: dict[str, Any], workers: 
     return summary
 
 
+def episode_log(folder: str | Path, seed: int) -> Path:
+    """Where ``eval --logs`` writes episode ``seed``'s run log in a campaign's folder."""
+    return Path(folder) / LOGS_DIR / f"seed_{int(seed)}.jsonl"
+
+
 def _episode_dict(tree: str, seed: int, options: dict[str, Any]) -> dict[str, Any]:
+    options = dict(options)
+    log_dir = options.pop("log_dir", None)
+    if log_dir is not None:
+        options["log_path"] = episode_log(Path(log_dir).parent, seed)
     return asdict(run_episode(tree, seed, **options))
 
 

@@ -297,14 +297,18 @@ def _failure(records: list[dict[str, Any]]) -> tuple[str | None, str | None]:
 
 def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
                 max_ticks: int = 6000, plugins: str | None = None,
-                faults: tuple[str, str] | None = None) -> EpisodeResult:
+                faults: tuple[str, str] | None = None,
+                log_path: str | Path | None = None) -> EpisodeResult:
     """Run one seeded episode of ``tree`` and judge it (see the module docstring).
 
     Args:
         faults: ``(matrix file, scenario)``: inject that scenario's faults
             (:mod:`bt_assembly.faults.matrix`) in addition to the tree file's own.
+        log_path: write the episode's run log there (``bt-assembly eval --logs``, what
+            ``bt-assembly view`` opens from a campaign's page).
     """
     from .faults.matrix import cached_matrix
+    from .runlog import JsonlLog
     from .runner import Runner
     from .tree.loader import load_tree
 
@@ -314,7 +318,10 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     if faults is not None:
         matrix = cached_matrix(str(faults[0]), registry)
         spec.faults = [*spec.faults, *matrix.scenarios[faults[1]].faults]
-    runner = Runner(spec, registry, seed=seed)
+    log = JsonlLog(str(log_path)) if log_path is not None else None
+    if log is not None:
+        log.open()
+    runner = Runner(spec, registry, seed=seed, observers=[log] if log is not None else [])
     runner.start()
     world = runner.context.world
     if world is None:
@@ -354,6 +361,11 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
         simulated = float(runner.context.clock.time_s)
     finally:
         runner.close()
+        if log is not None:
+            log.on_end({"type": "end", "outcome": outcome,
+                        "ticks": runner.context.clock.tick,
+                        "time_s": round(runner.context.clock.time_s, 9),
+                        "faults": len(runner.faults)})
     failed_node, reason = _failure(records) if outcome != "SUCCESS" else (None, None)
     success = outcome == "SUCCESS" and all(checks.values())
     if outcome == "SUCCESS" and not success:

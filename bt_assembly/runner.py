@@ -190,6 +190,11 @@ class Runner:
         self._notify("on_start", header)
         return header
 
+    @property
+    def faults(self) -> list[dict[str, Any]]:
+        """The contained faults so far (each a ``fault`` event)."""
+        return list(self._faults)
+
     def _inject_faults(self) -> None:
         """Hand the tree the world and plugins as the tree file's faults make them look."""
         from .faults import FaultInjector

@@ -146,6 +146,7 @@ TYPE_INVARIANTS: dict[str, Callable[[Any], bool]] = {
     "positive_float": lambda v: type(v) is float and math.isfinite(v) and v > 0,
     "fraction": lambda v: type(v) is float and 0 < v < 1,
     "probability": lambda v: type(v) is float and 0 <= v <= 1,
+    "port_number": lambda v: type(v) is int and 0 <= v <= 65535,
 }
 
 # -- strategies: words ----------------------------------------------------------------------------
@@ -1039,7 +1040,7 @@ def test_main_ends_cleanly(path, env):
         assert "ran" in coverage.seen[path]
 
 
-@pytest.mark.parametrize("family, examples", [("trees", 50), ("logs", 60)])
+@pytest.mark.parametrize("family, examples", [("trees", 80), ("logs", 60)])
 def test_file_commands_end_cleanly(env, family, examples):
     """Tree-file commands (validate, run, eval) and run-log commands (replay, plot) on
     generated files."""
@@ -1053,7 +1054,7 @@ def test_file_commands_end_cleanly(env, family, examples):
         example(data, env, coverage)
 
     prop()
-    assert coverage.missing("ran", commands) == []
+    assert coverage.missing("ran", commands) == [], dict(coverage.seen)
 
 
 # -- the long run ----------------------------------------------------------------------------------

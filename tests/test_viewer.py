@@ -18,7 +18,7 @@ from bt_assembly.runlog import JsonlLog
 from bt_assembly.testing import recorded_cell_registry, run_tree
 from bt_assembly.viewer.server import ViewerServer, is_loopback, load_run
 
-from conftest import BelowDetector, cli
+from conftest import REPO, BelowDetector, cli
 
 TREE = """\
 version: 1
@@ -242,3 +242,78 @@ def test_run_view_serves_while_the_run_goes_on(monkeypatch, capsys):
     out = capsys.readouterr().out
     assert out.startswith("bt-assembly viewer: http://127.0.0.1:") and served
     assert f"the viewer stays at {served[0]} until Ctrl-C" in out
+
+
+@pytest.fixture(scope="module")
+def campaign_folder(run_log, tmp_path_factory) -> Path:
+    """A campaign's folder as eval --logs leaves it: seed 0 with its run log, seed 1 without."""
+    folder = tmp_path_factory.mktemp("campaign")
+    episode = {"success": True, "outcome": "SUCCESS", "safety": "succeeded",
+               "failure_reason": None, "true_slips": 1, "slips_detected": 1,
+               "false_declarations": 0, "detection_latency_s": [0.1], "mean_grip_n": 5.0}
+    lines = [{"type": "campaign", "format": "bt-assembly-campaign/2"},
+             {**episode, "seed": 0},
+             {**episode, "seed": 1, "success": False, "outcome": "FAILURE",
+              "safety": "failed_safe", "failure_reason": "push: no contact"}]
+    (folder / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    (folder / "logs").mkdir()
+    shutil.copy(run_log, folder / "logs" / "seed_0.jsonl")
+    return folder
+
+
+def test_a_campaign_folder_is_served_with_its_episode_logs(campaign_folder):
+    with ViewerServer(campaign_folder) as server:
+        campaign = json.loads(get(server.url, "/api/run")[1])["campaign"]
+        assert [(e["seed"], e["has_log"]) for e in campaign["episodes"]] == [(0, True),
+                                                                              (1, False)]
+        status, body = get(server.url, "/api/run?episode=0")
+        assert status == 200 and json.loads(body)["end"]["outcome"] == "SUCCESS"
+        status, body = get(server.url, "/api/run?episode=1")
+        assert status == 404 and "seed_1.jsonl" in json.loads(body)["error"]
+        for query in ("../episodes", "0/../../x", "-1", "1e3", "", "0x1"):
+            assert get(server.url, f"/api/run?episode={query}")[0] == 404, query
+
+
+def test_a_campaign_page_lists_sorts_and_opens_an_episode(page, campaign_folder):
+    with ViewerServer(campaign_folder) as server:
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        assert page.locator("body").get_attribute("data-page") == "campaign"
+        seeds = "rows => rows.map(r => r.dataset.seed)"
+        assert page.locator("#campaign tbody tr").evaluate_all(seeds) == ["0", "1"]
+        page.locator("#campaign th", has_text="seed").click()  # again: descending
+        assert page.locator("#campaign tbody tr").evaluate_all(seeds) == ["1", "0"]
+        assert page.locator('#campaign tr[data-seed="1"]').inner_text().endswith("no log")
+        page.locator('#campaign tr[data-seed="0"] a').click()
+        page.wait_for_selector("body[data-ready=true] .node", timeout=20_000)
+        assert node(page, "slip_guard").count() == 1
+        page.locator("#back").click()
+        page.wait_for_selector("#campaign", timeout=20_000)
+    assert page.errors == []
+
+
+def test_eval_logs_writes_each_episodes_run_log(tmp_path, monkeypatch):
+    from bt_assembly import campaign
+
+    seen = {}
+
+    def fake(tree, seed, **options):
+        seen[seed] = options.get("log_path")
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(campaign, "run_episode", fake)
+    with pytest.raises(RuntimeError, match="stop here"):
+        campaign._episode_dict("t.yaml", 7, {"log_dir": str(tmp_path / "logs")})
+    assert seen == {7: tmp_path / "logs" / "seed_7.jsonl"}
+    assert campaign.episode_log(tmp_path, 7) == seen[7]
+
+
+def test_an_episode_writes_its_run_log(tmp_path):
+    from bt_assembly.episode import run_episode
+
+    path = tmp_path / "seed_3.jsonl"
+    result = run_episode(REPO / "trees" / "assembly.yaml", 3,
+                         max_ticks=30, log_path=path)
+    run = load_run(path)
+    assert result.outcome == "TICK_LIMIT" and len(run["ticks"]) == 30
+    assert run["end"]["outcome"] == "TICK_LIMIT" and run["header"]["seed"] == 3

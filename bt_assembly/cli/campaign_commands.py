@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..errors import UsageError
 from ..plugins import Registry
 from ..resources import resolve_tree
 from ..tree.loader import load_tree
@@ -25,6 +26,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     registry = chosen_registry(args)
     spec = load_tree(tree, registry)  # a broken tree fails here, once, with its diagnostics
     if args.faults:
+        if args.logs:
+            raise UsageError("--logs writes a plain campaign's episode logs; it does not go "
+                             "with --faults")
         return _eval_faults(args, tree, registry, spec)
     campaign = Campaign(str(tree), args.seed, args.episodes, args.push_target_m)
     out, workers = _campaign_outputs(
@@ -32,7 +36,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     progress = None if args.quiet else ProgressBar(unit="episodes")
     summary = run_campaign(campaign, out, workers=workers,
                            engine=args.engine, address=args.address,
-                           overwrite=args.overwrite, plugins=args.plugins, progress=progress)
+                           overwrite=args.overwrite, plugins=args.plugins, progress=progress,
+                           logs=args.logs)
     low, high = summary["success_ci95"]
     print(f"{tree}: {summary['successes']}/{summary['episodes']} episodes succeeded "
           f"({100 * summary['success_rate']:.1f} %, Wilson 95 % CI {100 * low:.1f}-"
@@ -119,6 +124,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="start the campaign again (deletes the folder's records)")
     p.add_argument("--json", metavar="FILE", help="also write the summary here")
+    p.add_argument("--logs", action="store_true", help="also write each episode's run log "
+                   "(OUT/logs/seed_N.jsonl): bt-assembly view OUT lists and opens them")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_eval)
 

@@ -9,7 +9,9 @@ system, so there is nothing to traverse):
 - ``/api/run``: the run log given on the command line, read once with the run-log reader's
   bounds (:func:`bt_assembly.runlog.numbered_records`), as ``{"header", "ticks", "end",
   "file"}``; for a live run (:class:`LiveRun`, ``run --view``) the records so far, and with
-  ``?since=K`` only the ticks from the K-th on (the page polls it and follows the newest).
+  ``?since=K`` only the ticks from the K-th on (the page polls it and follows the newest);
+  for a campaign's folder its episodes (``{"campaign"}``), and with ``?episode=SEED`` that
+  episode's run log (``logs/seed_SEED.jsonl``, the name built from the digits alone).
 
 A request from an address that is not a loopback address is refused (403) before it is read;
 every other path is 404. The server is a standard-library ``ThreadingHTTPServer`` in a daemon
@@ -28,6 +30,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ..campaign import SUMMARY_FILE, episode_log
+from ..campaign_records import EPISODES_FILE
+from ..errors import UsageError
+from ..files import MAX_CAMPAIGN_RECORDS_BYTES, read_bounded
 from ..runlog import numbered_records
 
 #: The static files the page loads, by URL path: (package file, content type).
@@ -56,6 +62,37 @@ def load_run(path: str | Path) -> dict[str, Any]:
         elif kind == "end":
             end = record
     return {"file": str(path), "header": header, "ticks": ticks, "end": end}
+
+
+def load_campaign(folder: str | Path) -> dict[str, Any]:
+    """A campaign's folder as its page reads it: the campaign header, every episode record
+    (with ``has_log``: whether ``eval --logs`` wrote its run log) and the summary.
+
+    Raises:
+        UsageError: the folder holds no ``episodes.jsonl`` or it cannot be read.
+    """
+    folder = Path(folder)
+    path = folder / EPISODES_FILE
+    if not path.is_file():
+        raise UsageError(f"{folder}: not a run log and not a campaign folder (no "
+                         f"{EPISODES_FILE}: bt-assembly eval --out {folder} writes one)")
+    lines = read_bounded(path, MAX_CAMPAIGN_RECORDS_BYTES, "campaign records").splitlines()
+    header: Any = None
+    episodes = []
+    for number, line in enumerate(lines, start=1):
+        try:
+            record = json.loads(line)
+        except ValueError:
+            continue  # a torn line: the campaign itself quarantines it when it runs again
+        if number == 1:
+            header = record
+        elif isinstance(record, dict) and isinstance(record.get("seed"), int):
+            record["has_log"] = episode_log(folder, record["seed"]).is_file()
+            episodes.append(record)
+    summary_path = folder / SUMMARY_FILE
+    summary = json.loads(read_bounded(summary_path, MAX_CAMPAIGN_RECORDS_BYTES, "summary")) \
+        if summary_path.is_file() else None
+    return {"folder": str(folder), "header": header, "episodes": episodes, "summary": summary}
 
 
 def strict_json(value: Any) -> Any:
@@ -126,6 +163,8 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(HTTPStatus.OK, self.server.live.payload(int(since) if since.isdigit()
                                                                and len(since) < 10 else 0),
                        "application/json")
+        elif path == "/api/run" and query.startswith("episode="):
+            self._send(*self.server.episode(query[len("episode="):]))
         elif path == "/api/run":
             self._send(HTTPStatus.OK, self.server.run_json, "application/json")
         elif path == "/favicon.ico":
@@ -138,6 +177,20 @@ class _Server(ThreadingHTTPServer):
     daemon_threads = True
     run_json: bytes = b"{}"
     live: LiveRun | None = None
+    campaign: Path | None = None
+
+    def episode(self, seed: str) -> tuple[HTTPStatus, bytes, str]:
+        """A campaign episode's run log, by its seed (digits only: the file name is built
+        here, never taken from the request)."""
+        if self.campaign is None or not seed.isdigit() or len(seed) > 12:
+            return HTTPStatus.NOT_FOUND, b"not found\n", "text/plain"
+        path = episode_log(self.campaign, int(seed))
+        try:
+            body = run_payload(load_run(path))
+        except UsageError as error:
+            body = json.dumps({"error": str(error)}).encode()
+            return HTTPStatus.NOT_FOUND, body, "application/json"
+        return HTTPStatus.OK, body, "application/json"
 
     def verify_request(self, request: Any, client_address: Any) -> bool:
         return is_loopback(str(client_address[0]))
@@ -180,7 +233,8 @@ class ViewerServer:
     """Serve one run log's page on ``host:port`` (``port`` 0: a free one).
 
     Args:
-        log: the run log file, or None with ``live``.
+        log: the run log file, or a campaign's folder (its page lists the episodes and
+            opens the logs ``eval --logs`` wrote), or None with ``live``.
         host: the address to bind: a loopback address only.
         port: the port, 0 for a free one.
         live: a run going on, instead of a log.
@@ -199,11 +253,15 @@ class ViewerServer:
             raise ValueError("give a run log or a live run, one of the two")
         #: the run as served: ``{"file", "header", "ticks", "end"}`` (``end`` None: cut off);
         #: None for a live run
-        self.run = load_run(log) if log is not None else None
+        folder = log is not None and Path(log).is_dir()
+        self.run = load_run(log) if log is not None and not folder else None
         self._server = _Server((host, port), _Handler)
         self._server.live = live
         if self.run is not None:
             self._server.run_json = run_payload(self.run)
+        if folder:
+            self._server.campaign = Path(log)
+            self._server.run_json = _dumps({"campaign": load_campaign(log)}).encode()
         self._thread: threading.Thread | None = None
 
     @property

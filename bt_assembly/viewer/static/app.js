@@ -300,7 +300,82 @@ class Viewer {
   }
 }
 
-fetch("/api/run").then((response) => response.json()).then((run) => {
+// A campaign's page: its episodes, sortable, each opening its run log where eval --logs wrote one.
+function showCampaign(campaign) {
+  document.body.dataset.page = "campaign";
+  $("timeline").hidden = true;
+  document.querySelector("main").hidden = true;
+  const summary = campaign.summary || {};
+  $("title").textContent = `campaign ${campaign.folder}`;
+  $("outcome").textContent = summary.episodes === undefined ? "" :
+    `${summary.successes}/${summary.episodes} succeeded, ${summary.false_declarations} false declarations`;
+  const columns = [
+    ["seed", (e) => e.seed], ["outcome", (e) => e.outcome], ["safety", (e) => e.safety],
+    ["failure", (e) => e.failure_reason || ""],
+    ["slips", (e) => `${e.slips_detected}/${e.true_slips}`],
+    ["false", (e) => e.false_declarations],
+    ["latency s", (e) => (e.detection_latency_s || []).join(" ")],
+    ["mean grip N", (e) => e.mean_grip_n],
+  ];
+  const table = document.createElement("table");
+  table.id = "campaign";
+  const head = table.createTHead().insertRow();
+  let order = {column: 0, up: true};
+  const body = table.createTBody();
+  const fill = () => {
+    const key = columns[order.column][1];
+    const rows = [...campaign.episodes].sort((a, b) => {
+      const x = key(a), y = key(b);
+      return (x < y ? -1 : x > y ? 1 : 0) * (order.up ? 1 : -1);
+    });
+    body.textContent = "";
+    for (const episode of rows) {
+      const row = body.insertRow();
+      row.dataset.seed = episode.seed;
+      row.className = episode.success ? "succeeded" : "failed";
+      for (const [, value] of columns) row.insertCell().textContent = value(episode);
+      const cell = row.insertCell();
+      if (episode.has_log) {
+        const link = document.createElement("a");
+        link.href = `/?episode=${episode.seed}`;
+        link.textContent = "open";
+        cell.append(link);
+      } else {
+        cell.textContent = "no log";
+      }
+    }
+  };
+  columns.forEach(([name], i) => {
+    const cell = document.createElement("th");
+    cell.textContent = name;
+    cell.addEventListener("click", () => {
+      order = {column: i, up: order.column === i ? !order.up : true};
+      fill();
+    });
+    head.append(cell);
+  });
+  head.append(document.createElement("th"));
+  fill();
+  document.body.append(table);
+  document.body.dataset.ready = "true";
+}
+
+const episode = new URLSearchParams(location.search).get("episode");
+fetch(episode === null ? "/api/run" : `/api/run?episode=${encodeURIComponent(episode)}`)
+  .then((response) => response.json()).then((run) => {
+  if (run.campaign) { showCampaign(run.campaign); return; }
+  if (run.error) {
+    $("outcome").textContent = run.error;
+    document.body.dataset.ready = "true";
+    return;
+  }
+  if (episode !== null) {
+    const back = document.createElement("a");
+    back.href = "/";
+    back.textContent = "back to the campaign";
+    back.id = "back";
+    document.querySelector("header").append(back);
+  }
   const viewer = new Viewer(run);
   viewer.build();
   window.viewer = viewer;
