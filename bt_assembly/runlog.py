@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
+import re
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -42,6 +43,23 @@ from .files import MAX_RUN_LOG_BYTES, MAX_RUN_LOG_LINE_BYTES, FileRefused, open_
 from .vocabulary.params import Param
 
 FORMAT = "bt-assembly-runlog/1"
+#: Camera frames recorded with a run (``run --log L --frames S``) lie in the folder ``L.frames``
+#: beside the log, one PNG per camera and recorded tick: :func:`frame_name`.
+FRAMES_SUFFIX = ".frames"
+#: The cameras ``run --frames`` records.
+FRAME_CAMERAS = ("overview", "wrist")
+FRAME_PATTERN = re.compile(r"^tick_(\d{6,9})_(overview|wrist)\.png$")
+
+
+def frames_folder(log: str | Path) -> Path:
+    """The folder of the camera frames recorded with the run log ``log``."""
+    log = Path(log)
+    return log.with_name(log.name + FRAMES_SUFFIX)
+
+
+def frame_name(tick: int, camera: str) -> str:
+    """The file name of ``camera``'s frame after tick ``tick`` (matches :data:`FRAME_PATTERN`)."""
+    return f"tick_{tick:06d}_{camera}.png"
 _ARRAY_LIMIT = 64
 
 #: The most nodes ``replay`` draws of a tree per tick (the loader's largest tree has 20,000;

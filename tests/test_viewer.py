@@ -317,3 +317,37 @@ def test_an_episode_writes_its_run_log(tmp_path):
     run = load_run(path)
     assert result.outcome == "TICK_LIMIT" and len(run["ticks"]) == 30
     assert run["end"]["outcome"] == "TICK_LIMIT" and run["header"]["seed"] == 3
+
+
+def test_frames_beside_the_log_are_served_by_name_and_shown_at_their_tick(page, run_log,
+                                                                          tmp_path):
+    from PIL import Image
+
+    from bt_assembly.runlog import frame_name, frames_folder
+
+    log = tmp_path / "run.jsonl"
+    shutil.copy(run_log, log)
+    folder = frames_folder(log)
+    folder.mkdir()
+    for tick in (0, 4):
+        for camera, colour in (("overview", (200, 0, 0)), ("wrist", (0, 0, 200))):
+            Image.new("RGB", (16, 12), colour).save(folder / frame_name(tick, camera))
+    (folder / "notes.txt").write_text("not a frame")
+    with ViewerServer(log) as server:
+        run = json.loads(get(server.url, "/api/run")[1])
+        assert [tick for tick, _ in run["frames"]] == [0, 4]
+        status, body = get(server.url, "/frames/" + frame_name(4, "wrist"))
+        assert status == 200 and body.startswith(b"\x89PNG")
+        for path in ("/frames/notes.txt", "/frames/../run.jsonl", "/frames/",
+                     "/frames/tick_000009_wrist.png"):
+            assert get(server.url, path)[0] == 404, path
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        page.evaluate("window.viewer.show(5)")
+        assert page.locator("#cameras").is_visible()
+        assert page.locator("#frame-wrist").get_attribute("src") == \
+            "/frames/" + frame_name(4, "wrist")
+        page.evaluate("window.viewer.show(2)")
+        assert page.locator("#frame-overview").get_attribute("src") == \
+            "/frames/" + frame_name(0, "overview")
+    assert page.errors == []

@@ -28,6 +28,7 @@ from .args import (
     display_options,
     non_negative_int,
     port_number,
+    positive_float,
     print_error,
     write_text,
     writing,
@@ -278,6 +279,23 @@ def cmd_run(args: argparse.Namespace) -> int:
             if pause is not None:
                 pause(record)
 
+    frames = None
+    if args.frames is not None:
+        from ..video import FrameRecorder
+
+        if not args.log or spec.scene is None:
+            raise UsageError("--frames needs --log and a tree with a scene (the frames are "
+                             "saved beside the log)")
+        with writing(args.log):
+            frames = FrameRecorder(args.log, every=max(1, round(args.frames /
+                                                                spec.tick_period_s)))
+        before_frames = step
+
+        def step(record: dict[str, Any]) -> None:
+            frames.capture(runner.context.world, record["tick"])
+            if before_frames is not None:
+                before_frames(record)
+
     if log is not None:
         log.open()  # an unwritable --log fails now, not after the run
     viewer = _live_viewer(runner, args.view_port) if args.view else None
@@ -293,6 +311,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"video: {video} ({len(recorder.frames)} frames, 8x real time)")
     if args.log:
         print(f"run log: {args.log}")
+        if frames is not None:
+            print(f"frames: {frames.saved} in {frames.folder}")
         if args.plot:
             from ..runplot import plot_run
 
@@ -376,6 +396,10 @@ def add_parsers(sub) -> None:
                    "after the run the page stays up until Ctrl-C")
     p.add_argument("--view-port", type=port_number, default=0, metavar="N",
                    help="with --view: the port on 127.0.0.1 (default: a free one)")
+    p.add_argument("--frames", type=positive_float, default=None, metavar="SECONDS",
+                   help="with --log: save the overview and wrist frames every SECONDS of "
+                   "simulated time beside the log (LOG.frames/), where bt-assembly view shows "
+                   "them")
     p.add_argument("--video", metavar="FILE.gif",
                    help="film the run from the overview camera (a frame every 0.5 s)")
     p.add_argument("--plot", metavar="FILE.png",

@@ -6,6 +6,8 @@ system, so there is nothing to traverse):
 
 - ``/``: the page (``static/index.html``);
 - ``/static/app.js``, ``/static/style.css``: its script and style, from the installed package;
+- ``/frames/NAME``: a camera frame recorded beside the log (``run --frames``), only a name
+  found in that folder when the server started that matches the frames' pattern;
 - ``/api/run``: the run log given on the command line, read once with the run-log reader's
   bounds (:func:`bt_assembly.runlog.numbered_records`), as ``{"header", "ticks", "end",
   "file"}``; for a live run (:class:`LiveRun`, ``run --view``) the records so far, and with
@@ -34,7 +36,7 @@ from ..campaign import SUMMARY_FILE, episode_log
 from ..campaign_records import EPISODES_FILE
 from ..errors import UsageError
 from ..files import MAX_CAMPAIGN_RECORDS_BYTES, read_bounded
-from ..runlog import numbered_records
+from ..runlog import FRAME_PATTERN, frames_folder, numbered_records
 
 #: The static files the page loads, by URL path: (package file, content type).
 STATIC = {
@@ -42,6 +44,16 @@ STATIC = {
     "/static/app.js": ("app.js", "text/javascript; charset=utf-8"),
     "/static/style.css": ("style.css", "text/css; charset=utf-8"),
 }
+
+
+def recorded_frames(log: str | Path) -> dict[str, Path]:
+    """The camera frames recorded beside ``log`` (``run --frames``): file name -> path, only
+    regular files whose names match :data:`~bt_assembly.runlog.FRAME_PATTERN`."""
+    folder = frames_folder(log)
+    if not folder.is_dir():
+        return {}
+    return {p.name: p for p in sorted(folder.iterdir())
+            if FRAME_PATTERN.match(p.name) and p.is_file() and not p.is_symlink()}
 
 
 def load_run(path: str | Path) -> dict[str, Any]:
@@ -61,7 +73,12 @@ def load_run(path: str | Path) -> dict[str, Any]:
             ticks.append(record)
         elif kind == "end":
             end = record
-    return {"file": str(path), "header": header, "ticks": ticks, "end": end}
+    frames: dict[int, dict[str, str]] = {}
+    for name in recorded_frames(path):
+        tick, camera = FRAME_PATTERN.match(name).groups()
+        frames.setdefault(int(tick), {})[camera] = name
+    return {"file": str(path), "header": header, "ticks": ticks, "end": end,
+            "frames": [[tick, frames[tick]] for tick in sorted(frames)]}
 
 
 def load_campaign(folder: str | Path) -> dict[str, Any]:
@@ -120,6 +137,7 @@ def run_payload(run: dict[str, Any]) -> bytes:
     """The ``/api/run`` body: :func:`load_run`'s result as strict JSON, record by record."""
     ticks = ",".join(_dumps(record) for record in run["ticks"])
     return (f'{{"file":{_dumps(run["file"])},"header":{_dumps(run["header"])},'
+            f'"frames":{_dumps(run.get("frames", []))},'
             f'"ticks":[{ticks}],"end":{_dumps(run["end"])}}}').encode()
 
 
@@ -167,6 +185,9 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(*self.server.episode(query[len("episode="):]))
         elif path == "/api/run":
             self._send(HTTPStatus.OK, self.server.run_json, "application/json")
+        elif path.startswith("/frames/") and path[len("/frames/"):] in self.server.frames:
+            frame = self.server.frames[path[len("/frames/"):]]
+            self._send(HTTPStatus.OK, frame.read_bytes(), "image/png")
         elif path == "/favicon.ico":
             self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
         else:
@@ -178,6 +199,7 @@ class _Server(ThreadingHTTPServer):
     run_json: bytes = b"{}"
     live: LiveRun | None = None
     campaign: Path | None = None
+    frames: dict[str, Path] = {}  # noqa: RUF012 (set per instance in ViewerServer)
 
     def episode(self, seed: str) -> tuple[HTTPStatus, bytes, str]:
         """A campaign episode's run log, by its seed (digits only: the file name is built
@@ -259,6 +281,7 @@ class ViewerServer:
         self._server.live = live
         if self.run is not None:
             self._server.run_json = run_payload(self.run)
+            self._server.frames = recorded_frames(log)
         if folder:
             self._server.campaign = Path(log)
             self._server.run_json = _dumps({"campaign": load_campaign(log)}).encode()

@@ -205,8 +205,24 @@ class Viewer {
       cursor.setAttribute("x1", this.x(time)); cursor.setAttribute("x2", this.x(time));
       cursor.dataset.time = time.toFixed(3);
     }
+    this.showFrames();
     for (const item of $("events").children) {
       item.classList.toggle("current", this.events[item.dataset.index].tick === this.tick);
+    }
+  }
+
+  // The camera frames recorded at or before the tick (run --frames), where the log has them.
+  showFrames() {
+    const frames = this.run.frames || [];
+    $("cameras").hidden = !frames.length;
+    const current = lastAt(frames, this.tick, null);
+    for (const camera of ["overview", "wrist"]) {
+      const image = $(`frame-${camera}`);
+      const name = current && current[camera];
+      if (name && image.dataset.name !== name) {
+        image.src = `/frames/${name}`;
+        image.dataset.name = name;
+      }
     }
   }
 
