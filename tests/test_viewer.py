@@ -351,3 +351,44 @@ def test_frames_beside_the_log_are_served_by_name_and_shown_at_their_tick(page, 
         assert page.locator("#frame-overview").get_attribute("src") == \
             "/frames/" + frame_name(0, "overview")
     assert page.errors == []
+
+
+def test_the_next_tick_button_steps_a_run(page, registry):
+    import queue
+    import threading
+
+    from bt_assembly.runner import Runner
+    from bt_assembly.tree.loader import load_tree_text
+    from bt_assembly.viewer.server import LiveRun
+
+    spec = load_tree_text("version: 1\nroot: {wait: {ticks: 3}}\n", registry)
+    answers: queue.Queue[str] = queue.Queue()
+    live = LiveRun(answers)
+    ticks = []
+
+    def step(record):  # what run --step does with the queue: wait for an answer
+        ticks.append(record["tick"])
+        answers.get(timeout=20)
+
+    runner = Runner(spec, registry, observers=[live])
+    thread = threading.Thread(target=runner.run, args=(10,), kwargs={"step": step})
+    with ViewerServer(live=live) as server:
+        thread.start()
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        button = page.locator("#next-tick")
+        assert button.is_visible() and ticks == [0]
+        connection = http.client.HTTPConnection("127.0.0.1", int(server.url.rsplit(":", 1)[1]
+                                                                  .rstrip("/")), timeout=10)
+        connection.request("POST", "/api/next?token=guessed")
+        assert connection.getresponse().status == 403 and ticks == [0]
+        for expected in ([0, 1], [0, 1, 2]):
+            button.click()
+            page.wait_for_function(f"document.body.dataset.tick == '{expected[-1]}'",
+                                   timeout=20_000)
+            assert ticks == expected
+        button.click()
+        thread.join(timeout=20)
+        page.wait_for_function("document.getElementById('outcome').textContent"
+                               ".startsWith('outcome:')", timeout=20_000)
+    assert page.errors == []

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import queue
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -215,12 +217,29 @@ def _shown(value: Any) -> str:
     return text if len(text) <= MAX_SHOWN_VALUE else text[:MAX_SHOWN_VALUE - 3] + "..."
 
 
-def _stepper(printer: ConsolePrinter, initial: dict[str, Any], watch: list[str]):
+def _stepper(printer: ConsolePrinter, initial: dict[str, Any], watch: list[str],
+             answers: queue.Queue[str] | None = None):
     """``--step``: after each tick a header (tick, time, the root's status), the blackboard
     keys the tick changed (or the ``--watch`` keys, every tick), then a prompt: Enter for the
-    next tick, ``b`` for the whole blackboard, ``c`` (or Ctrl-D) to run to the end."""
+    next tick, ``b`` for the whole blackboard, ``c`` (or Ctrl-D) to run to the end. With
+    ``answers`` (``--view``), the answers come from that queue: the terminal's lines (a thread
+    reads them) and the page's "next tick" button."""
     state = {"on": True}
     board = dict(initial)
+    if answers is not None:
+        def read_terminal() -> None:
+            for line in sys.stdin:
+                answers.put(line.strip())
+            answers.put("c")
+
+        threading.Thread(target=read_terminal, daemon=True, name="step-answers").start()
+
+    def ask() -> str:
+        prompt = "[Enter] next tick, b: blackboard, c: run to the end "
+        if answers is None:
+            return input(prompt).strip()
+        print(prompt + "(or the page's next tick)", flush=True)
+        return answers.get()
 
     def step(record: dict[str, Any]) -> None:
         changed = record.get("blackboard", {})
@@ -233,7 +252,7 @@ def _stepper(printer: ConsolePrinter, initial: dict[str, Any], watch: list[str])
             print(f"   {key} = {_shown(board[key]) if key in board else '(not set)'}")
         while True:
             try:
-                answer = input("[Enter] next tick, b: blackboard, c: run to the end ").strip()
+                answer = ask()
             except EOFError:
                 answer = "c"
                 printer.print()
@@ -264,7 +283,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.watch and not args.step:
         raise UsageError("--watch needs --step (it prints the keys at each paused tick)")
     watch = [k.strip() for k in (args.watch or "").split(",") if k.strip()]
-    step = _stepper(printer, spec.blackboard, watch) if args.step else None
+    answers: queue.Queue[str] | None = queue.Queue() if args.view and args.step else None
+    step = _stepper(printer, spec.blackboard, watch, answers) if args.step else None
     recorder = None
     if args.video:
         from ..video import GifRecorder
@@ -298,7 +318,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if log is not None:
         log.open()  # an unwritable --log fails now, not after the run
-    viewer = _live_viewer(runner, args.view_port) if args.view else None
+    viewer = _live_viewer(runner, args.view_port, answers) if args.view else None
     try:
         result = runner.run(args.max_ticks, step=step)
     except BaseException:
@@ -327,11 +347,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
-def _live_viewer(runner: Any, port: int) -> Any:
-    """``run --view``: the viewer of this run, serving while it goes on."""
+def _live_viewer(runner: Any, port: int, answers: queue.Queue[str] | None) -> Any:
+    """``run --view``: the viewer of this run, serving while it goes on (with ``answers``, the
+    page's "next tick" button answers ``--step``'s prompt)."""
     from ..viewer.server import LiveRun, ViewerServer
 
-    live = LiveRun()
+    live = LiveRun(answers)
     runner.observers.append(live)
     try:
         server = ViewerServer(live=live, port=port).start()

@@ -13,7 +13,9 @@ system, so there is nothing to traverse):
   "file"}``; for a live run (:class:`LiveRun`, ``run --view``) the records so far, and with
   ``?since=K`` only the ticks from the K-th on (the page polls it and follows the newest);
   for a campaign's folder its episodes (``{"campaign"}``), and with ``?episode=SEED`` that
-  episode's run log (``logs/seed_SEED.jsonl``, the name built from the digits alone).
+  episode's run log (``logs/seed_SEED.jsonl``, the name built from the digits alone);
+- ``POST /api/next?token=T``: with ``run --view --step``, the next tick (the one request that
+  changes anything, so it carries the run's token).
 
 A request from an address that is not a loopback address is refused (403) before it is read;
 every other path is 404. The server is a standard-library ``ThreadingHTTPServer`` in a daemon
@@ -25,6 +27,8 @@ from __future__ import annotations
 import ipaddress
 import json
 import math
+import queue
+import secrets
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -168,6 +172,21 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         self.wfile.write(body)
 
+    def do_POST(self) -> None:
+        """``/api/next?token=T``: the next tick of a ``run --view --step`` run."""
+        if not is_loopback(self.client_address[0]):
+            self._send(HTTPStatus.FORBIDDEN, b"local connections only\n", "text/plain")
+            return
+        path, _, query = self.path.partition("?")
+        live = self.server.live
+        if path != "/api/next" or live is None or live.answers is None:
+            self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
+        elif not secrets.compare_digest(query, f"token={live.token}"):
+            self._send(HTTPStatus.FORBIDDEN, b"wrong token\n", "text/plain")
+        else:
+            live.answers.put("")
+            self._send(HTTPStatus.NO_CONTENT, b"", "text/plain")
+
     def do_GET(self) -> None:
         if not is_loopback(self.client_address[0]):
             self._send(HTTPStatus.FORBIDDEN, b"local connections only\n", "text/plain")
@@ -220,9 +239,18 @@ class _Server(ThreadingHTTPServer):
 
 class LiveRun:
     """A tick observer that keeps the run's records for the page while the run goes on (add it
-    to the runner's observers and give it to :class:`ViewerServer` as ``live``)."""
+    to the runner's observers and give it to :class:`ViewerServer` as ``live``).
 
-    def __init__(self) -> None:
+    Args:
+        answers: with ``run --view --step``, the queue the stepper waits on: the page's "next
+            tick" button puts an empty answer in it (a POST of ``/api/next`` carrying this
+            run's token, which only the page's own ``/api/run`` shows: another site's page
+            cannot send it).
+    """
+
+    def __init__(self, answers: queue.Queue[str] | None = None) -> None:
+        self.answers = answers
+        self.token = secrets.token_urlsafe(16)
         self._lock = threading.Lock()
         self.header: dict[str, Any] = {}
         self.ticks: list[str] = []  # each tick record, already strict JSON
@@ -246,7 +274,9 @@ class LiveRun:
         while the run goes on) and ``live: true``."""
         with self._lock:
             ticks, header, end = self.ticks[max(0, since):], self.header, self.end
+        stepping = _dumps(self.token) if self.answers is not None else "null"
         return (f'{{"file":"(live)","live":true,"since":{max(0, since)},'
+                f'"step_token":{stepping},'
                 f'"header":{_dumps(header)},"ticks":[{",".join(ticks)}],'
                 f'"end":{_dumps(end)}}}').encode()
 

@@ -291,6 +291,7 @@ class Viewer {
     this.index();
     $("tick").max = Math.max(0, this.ticks.length - 1);
     $("outcome").textContent = update.end ? `outcome: ${update.end.outcome}` : "live: running";
+    if (update.end) $("next-tick").hidden = true;
     this.buildMarks();
     this.buildPlot();
     this.show(following ? this.ticks.length - 1 : this.tick);
@@ -400,5 +401,11 @@ fetch(episode === null ? "/api/run" : `/api/run?episode=${encodeURIComponent(epi
     document.body.dataset.live = "true";
     viewer.show(viewer.ticks.length - 1);  // a live page follows the newest tick
     if (!run.end) { $("outcome").textContent = "live: running"; viewer.poll(); }
+    if (run.step_token) {
+      const next = $("next-tick");
+      next.hidden = false;
+      next.addEventListener("click", () => fetch(
+        `/api/next?token=${encodeURIComponent(run.step_token)}`, {method: "POST"}));
+    }
   }
 });
