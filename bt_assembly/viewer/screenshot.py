@@ -19,7 +19,7 @@ CHROMIUM_ARGS = ("--no-sandbox", "--disable-gpu", "--disable-background-networki
                  "--disable-component-update", "--disable-sync", "--no-first-run")
 
 
-def screenshot(log: str | Path, out: str | Path, width: int = 1400, height: int = 900) -> Path:
+def screenshot(log: str | Path, out: str | Path, width: int = 1900, height: int = 950) -> Path:
     """Write ``out``, a PNG of the viewer of ``log``.
 
     Raises:

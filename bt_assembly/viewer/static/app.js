@@ -101,35 +101,81 @@ class Viewer {
     this.show(0);
   }
 
+  // The tree as a top-down graph (an SVG): leaves side by side, a parent above the middle of
+  // its children, an edge from each parent to each child. A folded node hides its subtree.
   buildTree() {
+    const ns = "http://www.w3.org/2000/svg";
     const tree = $("tree");
     tree.textContent = "";
     const paths = this.skeleton.map((n) => n.path);
-    this.skeleton.forEach((node) => {
-      const row = document.createElement("div");
-      row.className = "node";
-      row.dataset.path = node.path;
-      row.style.paddingLeft = `${node.depth * 1.2}em`;
+    const hidden = [...this.collapsed];
+    const shown = this.skeleton.filter((n) => !hidden.some((p) => n.path.startsWith(p + "/")));
+    const children = {};
+    for (const node of shown) {
+      const parent = node.path.includes("/") ? node.path.slice(0, node.path.lastIndexOf("/")) : null;
+      if (parent !== null) (children[parent] = children[parent] || []).push(node.path);
+    }
+    const x = {}, depth = {};
+    let slot = 0;
+    const place = (path) => {
+      const kids = this.collapsed.has(path) ? [] : (children[path] || []);
+      kids.forEach(place);
+      x[path] = kids.length ? (x[kids[0]] + x[kids[kids.length - 1]]) / 2 : slot++;
+    };
+    for (const node of shown) depth[node.path] = node.depth;
+    if (shown.length) place(shown[0].path);
+    const W = 100, H = 60, box = [94, 36];
+    const svg = document.createElementNS(ns, "svg");
+    svg.setAttribute("width", Math.max(1, slot) * W + 10);
+    svg.setAttribute("height", (Math.max(0, ...shown.map((n) => n.depth)) + 1) * H + 10);
+    svg.id = "tree-graph";
+    const at = (path) => [5 + x[path] * W, 5 + depth[path] * H];
+    for (const [parent, kids] of Object.entries(children)) {
+      if (this.collapsed.has(parent)) continue;
+      for (const kid of kids) {
+        const [px, py] = at(parent), [cx, cy] = at(kid);
+        const edge = document.createElementNS(ns, "path");
+        edge.setAttribute("d", `M${px + box[0] / 2},${py + box[1]} C${px + box[0] / 2},${py + H - 8}`
+          + ` ${cx + box[0] / 2},${cy - 18} ${cx + box[0] / 2},${cy}`);
+        edge.setAttribute("class", "edge");
+        svg.append(edge);
+      }
+    }
+    for (const node of shown) {
+      const [nx, ny] = at(node.path);
+      const group = document.createElementNS(ns, "g");
+      group.setAttribute("class", "node");
+      group.setAttribute("transform", `translate(${nx},${ny})`);
+      group.dataset.path = node.path;
+      const title = document.createElementNS(ns, "title");
+      title.textContent = `${node.path} (${node.shape})`;
+      const rect = document.createElementNS(ns, "rect");
+      rect.setAttribute("width", box[0]); rect.setAttribute("height", box[1]); rect.setAttribute("rx", 5);
+      rect.setAttribute("class", "status INVALID");
+      const name = document.createElementNS(ns, "text");
+      name.setAttribute("x", 16); name.setAttribute("y", 15); name.setAttribute("class", "name");
+      name.textContent = node.name.length > 13 ? node.name.slice(0, 12) + "…" : node.name;
+      const label = document.createElementNS(ns, "text");
+      label.setAttribute("x", 16); label.setAttribute("y", 31); label.setAttribute("class", "label");
       const parent = paths.some((p) => p.startsWith(node.path + "/"));
-      const toggle = document.createElement("span");
-      toggle.className = "toggle";
-      toggle.textContent = parent ? "▾" : "";
-      const badge = document.createElement("span");
-      badge.className = "status INVALID";
-      const name = document.createElement("span");
-      name.className = "name";
-      name.textContent = `${node.name}  (${node.shape})`;
-      row.append(toggle, badge, name);
-      toggle.addEventListener("click", (event) => {
-        event.stopPropagation();
-        if (this.collapsed.has(node.path)) this.collapsed.delete(node.path);
-        else this.collapsed.add(node.path);
+      group.append(title, rect, name, label);
+      if (parent) {
+        const toggle = document.createElementNS(ns, "text");
+        toggle.setAttribute("x", 3); toggle.setAttribute("y", 15); toggle.setAttribute("class", "toggle");
         toggle.textContent = this.collapsed.has(node.path) ? "▸" : "▾";
-        this.showTree();
-      });
-      row.addEventListener("click", () => { this.selected = node.path; this.showTree(); });
-      tree.append(row);
-    });
+        toggle.addEventListener("click", (event) => {
+          event.stopPropagation();
+          if (this.collapsed.has(node.path)) this.collapsed.delete(node.path);
+          else this.collapsed.add(node.path);
+          this.buildTree();
+          this.showTree();
+        });
+        group.append(toggle);
+      }
+      group.addEventListener("click", () => { this.selected = node.path; this.showTree(); });
+      svg.append(group);
+    }
+    tree.append(svg);
   }
 
   buildMarks() {
@@ -227,16 +273,13 @@ class Viewer {
   }
 
   showTree() {
-    const hidden = [...this.collapsed];
-    for (const row of $("tree").children) {
-      const path = row.dataset.path;
+    for (const group of $("tree").querySelectorAll(".node")) {
+      const path = group.dataset.path;
       const status = this.statusAt(path, this.tick);
-      row.dataset.status = status;
-      const badge = row.querySelector(".status");
-      badge.className = `status ${status}`;
-      badge.textContent = status;
-      row.hidden = hidden.some((p) => path.startsWith(p + "/"));
-      row.classList.toggle("selected", path === this.selected);
+      group.dataset.status = status;
+      group.querySelector("rect").setAttribute("class", `status ${status}`);
+      group.querySelector(".label").textContent = status;
+      group.classList.toggle("selected", path === this.selected);
     }
     const details = $("details");
     details.textContent = "";
