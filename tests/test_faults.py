@@ -131,13 +131,18 @@ def test_faulty_reading_is_what_the_log_records(cell_registry):
     _, _, records = run_guard(cell_registry, "  - load_cell_drift: {at_s: 0.5, rate_n_per_s: "
                                               "1.0}", max_ticks=30)
     ticks = [r for r in records if r.get("type") == "tick"]
-    assert all("world" not in r for r in ticks)  # the clocked cell has no telemetry
+    # the log's telemetry carries the reading the tree saw, and names the active fault
+    assert [r["world"].get("faults") for r in ticks[:10]] == [None] * 10
+    assert all(r["world"]["faults"] == ["faults/0:load_cell_drift"] for r in ticks[10:])
+    assert ticks[14]["world"]["load_cell_n"] == pytest.approx(2.0 + 1.0 * (0.75 - 0.55), abs=0.006)
     spec = load_tree_text(guard_tree("  - load_cell_drift: {at_s: 0.5, rate_n_per_s: 1.0}"),
                           cell_registry)
     runner = Runner(spec, cell_registry)
     runner.start()
     for _ in range(20):
-        runner.tick()
+        record = runner.tick()
+        assert record["world"]["load_cell_n"] == round(
+            runner.context.world.load_cell_sample()[1], 5)
     t_s, reading = runner.context.world.load_cell_sample()
     # the drift counts from the first faulted sample, the one after the start (0.55 s)
     assert reading == pytest.approx(2.0 + 1.0 * (t_s - 0.55), abs=0.006)
