@@ -289,6 +289,11 @@ def test_a_campaign_page_lists_sorts_and_opens_an_episode(page, campaign_folder)
         assert node(page, "slip_guard").count() == 1
         page.locator("#back").click()
         page.wait_for_selector("#campaign", timeout=20_000)
+        (campaign_folder / "logs" / "seed_1.jsonl").write_text("not a run log\n")
+        page.goto(server.url + "?episode=1")  # a broken episode log: its error, on the page
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        assert "seed_1.jsonl:1: not a JSON line" in page.locator("#outcome").inner_text()
+        (campaign_folder / "logs" / "seed_1.jsonl").unlink()
     assert page.errors == []
 
 
