@@ -171,3 +171,31 @@ def test_longer_windows_train_and_stay_blind_for_their_length():
     p = guard.probabilities(domains["small"][1])
     assert np.isnan(p[:39]).all() and np.isfinite(p[39:]).all()
     assert guard.streaming().window_size == 40
+
+
+def test_disturbed_share_draws_that_share_of_the_negatives_from_disturbed_windows():
+    from bt_assembly.slip_study.transfer import training_windows
+
+    traces = []
+    for i in range(6):
+        codes = np.zeros(200, dtype=np.uint8)
+        codes[50:60] = 2  # a tap: the windows that see it hold the 5 N readings
+        force = np.full(200, 3.0)
+        force[50:60] = 5.0
+        speed = np.zeros(200)
+        speed[150:170] = 0.02
+        traces.append(SlipTrace("d", i, np.arange(200) / 20.0, force, speed,
+                                disturbance=codes))
+
+    def tapped_share(config):
+        x, y = training_windows(config, traces, 300, np.random.default_rng(0))
+        negatives = x[y == 0]
+        return len(y), float((negatives.max(axis=1) == 5.0).mean())
+
+    drawn = GuardConfig("c", (("cnn", "force"),), disturbed_share=0.6)
+    plain = GuardConfig("c", (("cnn", "force"),))
+    count, share = tapped_share(drawn)
+    assert count == 300 and share == pytest.approx(0.6, abs=0.02)
+    assert tapped_share(plain)[1] < 0.3  # as drawn: 29 of the 131 negative windows a trace
+    assert drawn.as_dict()["disturbed_share"] == 0.6
+    assert "disturbed_share" not in plain.as_dict()

@@ -63,6 +63,10 @@ class GuardConfig:
         window: samples per window (the paper's 20; longer context lets a detector see a
             disturbance's transient end, at no cost in latency: the window still ends at the
             latest sample).
+        disturbed_share: when set, the share of the training negatives drawn from windows a
+            non-slip disturbance acts in (:func:`~bt_assembly.slip_study.events.
+            disturbed_samples`), as far as there are such windows: hard negatives for a
+            detector that calls taps and nudges slip (None: drawn as they come).
         stable_quantile: when set, the flag threshold is raised (never lowered) to this
             quantile of the trained guard's probabilities on the training traces' quiet stable
             samples (:func:`~bt_assembly.slip_study.events.stable_samples`, no disturbance in
@@ -82,6 +86,7 @@ class GuardConfig:
     epochs: int = 4
     stable_quantile: float | None = None
     window: int = WINDOW
+    disturbed_share: float | None = None
 
     def __post_init__(self) -> None:
         if self.tagging not in TRAINING_TAGS:
@@ -94,7 +99,9 @@ class GuardConfig:
                 "aggregator": [self.aggregator[0], dict(self.aggregator[1])],
                 "threshold": self.threshold, "lost_fraction": self.lost_fraction,
                 "step_fraction": self.step_fraction, "epochs": self.epochs,
-                "stable_quantile": self.stable_quantile, "window": self.window}
+                "stable_quantile": self.stable_quantile, "window": self.window,
+                **({"disturbed_share": self.disturbed_share}
+                   if self.disturbed_share is not None else {})}
 
 
 def make_detector(family: str, feature: str, epochs: int, seed: int,
@@ -155,7 +162,7 @@ def training_windows(config: GuardConfig, traces: Sequence[SlipTrace], limit: in
                      ) -> tuple[np.ndarray, np.ndarray]:
     """At most ``limit`` tagged windows of ``traces`` (drawn at random when there are more),
     tagged by ``tagging`` (default: the configuration's)."""
-    windows, tags = [], []
+    windows, tags, disturbed = [], [], []
     for trace in traces:
         stream = _stream(config, trace)
         if stream.shape[0] < config.window:
@@ -164,13 +171,26 @@ def training_windows(config: GuardConfig, traces: Sequence[SlipTrace], limit: in
         keep = tag >= 0
         windows.append(sliding_windows(stream, config.window, copy=True)[keep])
         tags.append(tag[keep])
+        if config.disturbed_share is not None:
+            disturbed.append(disturbed_samples(trace)[trace.start:][config.window - 1:][keep])
     if not windows:
         return np.zeros((0, config.window)), np.zeros(0, dtype=np.int64)
     x, y = np.concatenate(windows), np.concatenate(tags)
-    if len(y) > limit:
+    if len(y) <= limit:
+        return x, y
+    share = config.disturbed_share
+    if share is None or tagging == "near_slip":
         pick = np.sort(rng.choice(len(y), size=limit, replace=False))
-        x, y = x[pick], y[pick]
-    return x, y
+        return x[pick], y[pick]
+    hard = np.concatenate(disturbed)
+    slip, quiet = np.flatnonzero(y == 1), np.flatnonzero((y == 0) & ~hard)
+    shaken = np.flatnonzero((y == 0) & hard)
+    n_slip = min(len(slip), round(limit * len(slip) / len(y)))
+    n_shaken = min(len(shaken), round(share * (limit - n_slip)))
+    n_quiet = min(len(quiet), limit - n_slip - n_shaken)
+    pick = np.sort(np.concatenate([rng.choice(part, n, replace=False) for part, n in (
+        (slip, n_slip), (quiet, n_quiet), (shaken, n_shaken))]).astype(np.int64))
+    return x[pick], y[pick]
 
 
 @dataclass
