@@ -1,4 +1,5 @@
-"""The viewer's local web server: one page, its two static files and the run log as JSON.
+"""The viewer's local web server: the page, its static files, and the run (a log, a live run or a
+campaign's episodes) as JSON.
 
 :class:`ViewerServer` binds ``127.0.0.1`` only, on a free port unless one is given, and answers
 exactly these paths, whatever else a request names (no path from a URL ever reaches the file
@@ -7,7 +8,8 @@ system, so there is nothing to traverse):
 - ``/``: the page (``static/index.html``);
 - ``/static/app.js``, ``/static/style.css``: its script and style, from the installed package;
 - ``/frames/NAME``: a camera frame recorded beside the log (``run --frames``), only a name
-  found in that folder when the server started that matches the frames' pattern;
+  found in that folder when the server started that matches the frames' pattern, read with a
+  bound of :data:`MAX_FRAME_BYTES`;
 - ``/api/run``: the run log given on the command line, read once with the run-log reader's
   bounds (:func:`bt_assembly.runlog.numbered_records`), as ``{"header", "ticks", "end",
   "file"}``; for a live run (:class:`LiveRun`, ``run --view``) the records so far, and with
@@ -42,6 +44,8 @@ from ..errors import UsageError
 from ..files import MAX_CAMPAIGN_RECORDS_BYTES, read_bounded
 from ..runlog import FRAME_PATTERN, frames_folder, numbered_records
 
+#: The largest camera frame served (a 640 x 480 PNG is under 1 MB).
+MAX_FRAME_BYTES = 8 * 1024 * 1024
 #: The static files the page loads, by URL path: (package file, content type).
 STATIC = {
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -206,7 +210,11 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(HTTPStatus.OK, self.server.run_json, "application/json")
         elif path.startswith("/frames/") and path[len("/frames/"):] in self.server.frames:
             frame = self.server.frames[path[len("/frames/"):]]
-            self._send(HTTPStatus.OK, frame.read_bytes(), "image/png")
+            try:
+                self._send(HTTPStatus.OK, read_bounded(frame, MAX_FRAME_BYTES, "frame"),
+                           "image/png")
+            except UsageError:  # replaced, grown or gone since the server started
+                self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
         elif path == "/favicon.ico":
             self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
         else:
