@@ -42,3 +42,20 @@ def test_a_rig_case_records_its_reference():
         reference = expected[name if name != "true_normal_250hz_n" else
                              "true_normal_250hz_n_every_10th"]
         np.testing.assert_allclose(values, reference, rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_a_variant_scene_in_a_few_lines_runs_the_scripted_assembly():
+    from bt_assembly.sim.physics import scene_mjcf
+    from bt_assembly.sim.world import AssemblyWorld
+
+    root = scene_mjcf()  # the shipped scene, editable: a fifth block beside the task's
+    fifth = root.worldbody.add("body", name="yellow", pos=[0.7, -0.35, 0.0201])
+    fifth.add("freejoint")
+    fifth.add("geom", name="yellow_block", type="box", size=[0.075, 0.02, 0.02], mass=0.1,
+              rgba=[1, 0.9, 0, 1])
+    world = AssemblyWorld(mjcf_model=root, randomize=False)
+    result = run_scripted_assembly(seed=1, world=world)
+    assert result.latched and result.firm_heavy_m >= 0.05 and result.gentle_slip_m > 0.02
+    # the fifth block is a body of the physics: it fell onto the table and rests there
+    resting = world.physics.named.data.xpos["yellow"]
+    np.testing.assert_allclose(resting, [0.7, -0.35, 0.02], atol=2e-3)

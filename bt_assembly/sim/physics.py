@@ -26,6 +26,7 @@ _saved = os.environ.get("MUJOCO_GL")
 if "dm_control._render" not in sys.modules:  # else dm_control chose its backend already
     os.environ["MUJOCO_GL"] = "disable"
 try:
+    from dm_control import mjcf
     from dm_control import mujoco as dm_mujoco
     from dm_control.mujoco import wrapper as dm_wrapper
 finally:
@@ -34,7 +35,8 @@ finally:
     else:
         os.environ["MUJOCO_GL"] = _saved
 
-__all__ = ["before_rendering", "dm_mujoco", "dm_wrapper", "load_physics"]
+__all__ = ["before_rendering", "dm_mujoco", "dm_wrapper", "load_physics", "mjcf",
+           "physics_of", "scene_mjcf"]
 
 _rendering_ready = False
 
@@ -42,6 +44,29 @@ _rendering_ready = False
 def load_physics(path: str | Path) -> dm_mujoco.Physics:
     """A scene file as a :class:`dm_control.mujoco.Physics`."""
     return dm_mujoco.Physics.from_xml_path(str(path))
+
+
+def scene_mjcf(name: str = "assembly") -> mjcf.RootElement:
+    """A built-in scene (``scenes/NAME.xml``) as an editable ``dm_control.mjcf`` model, to make a
+    variant in a few lines of Python and give it to ``AssemblyWorld(mjcf_model=...)``::
+
+        root = scene_mjcf()
+        extra = root.worldbody.add("body", name="yellow", pos=[0.7, -0.35, 0.0201])
+        extra.add("freejoint")
+        extra.add("geom", type="box", size=[0.075, 0.02, 0.02], mass=0.1)
+
+    ``mjcf`` writes the model out again in its own order (an included file's bodies after the
+    file's own), so even an unedited copy compiles to a model whose contacts are listed in
+    another order: a variant's physics is its own, not the shipped scene's to the last bit.
+    """
+    from ..resources import scenes_dir
+
+    return mjcf.from_path(str(scenes_dir() / f"{name}.xml"))
+
+
+def physics_of(model: mjcf.RootElement) -> dm_mujoco.Physics:
+    """An edited ``mjcf`` model compiled into a :class:`dm_control.mujoco.Physics`."""
+    return mjcf.Physics.from_mjcf_model(model)
 
 
 def before_rendering() -> None:

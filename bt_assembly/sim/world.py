@@ -59,7 +59,7 @@ from .kinematics import HOME_Q, TCP_SITE, ArmKinematics
 from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
-from .physics import load_physics
+from .physics import load_physics, physics_of
 from .servo import ArmController
 
 BLOCKS = ("black", "blue", "red", "green")
@@ -138,6 +138,9 @@ class AssemblyWorld:
             plugin can crush a brittle part whatever closure it commands. The firm grip
             squeezes about 13 N; :attr:`peak_grip_force_n` records the largest true force.
         scene_file: an MJCF file to load instead of ``scenes/assembly.xml`` (same names).
+        mjcf_model: a ``dm_control.mjcf`` model to compile instead (from Python only: a variant
+            of :func:`~bt_assembly.sim.physics.scene_mjcf` edited in a few lines), with the same
+            names.
     """
 
     PARAMS = (
@@ -169,8 +172,10 @@ class AssemblyWorld:
               blackboard=False),
     )
 
-    def __init__(self, **params: Any):
+    def __init__(self, mjcf_model: Any = None, **params: Any):
         self.params = _validated(self.PARAMS, params)
+        if mjcf_model is not None and self.params["scene_file"]:
+            raise UsageError("scene 'assembly': give scene_file or an mjcf model, not both")
         dt = self.params["physics_timestep_s"]
         ratio = LOAD_CELL_PERIOD_S / dt
         if abs(ratio - round(ratio)) > 1e-9:
@@ -181,7 +186,8 @@ class AssemblyWorld:
         self._magnet_every = max(1, round(MAGNET_PERIOD_S / dt))
         path = Path(self.params["scene_file"] or scenes_dir() / "assembly.xml")
         try:
-            self.physics = load_physics(path)
+            self.physics = physics_of(mjcf_model) if mjcf_model is not None else \
+                load_physics(path)
         except (ValueError, OSError) as error:
             raise UsageError(f"scene '{path}': {error}".splitlines()[0]) from None
         # the devices, the friction switch and the step loop work on MuJoCo's own structures,
