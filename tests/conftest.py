@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -149,3 +150,12 @@ class CellPlugin:
 def cell_registry():
     """The built-in plugins and :class:`CellPlugin`."""
     return load_registry("builtin", extra=[("cells", CellPlugin())])
+
+
+def run_plugin_tests(folder: Path, test_file: str) -> subprocess.CompletedProcess:
+    """An example plugin's own tests, run as its author would (``pytest`` in its folder, the
+    plugin importable from there, only the built-in plugins installed beside it)."""
+    environment = {**os.environ, "PYTHONPATH": str(folder), "BT_ASSEMBLY_PLUGINS": "builtin"}
+    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           test_file], cwd=folder, capture_output=True, text=True, timeout=300,
+                          env=environment)

@@ -15,7 +15,7 @@ from bt_assembly import load_registry, load_tree, load_tree_text
 from bt_assembly.protocols import StreamingSlipDetector
 from bt_assembly.runner import Runner
 
-from conftest import REPO, CellPlugin, Recorder
+from conftest import REPO, CellPlugin, Recorder, run_plugin_tests
 
 EXAMPLE = REPO / "examples" / "bt-assembly-slip-detector-plugin"
 
@@ -109,13 +109,6 @@ def test_the_readme_shows_the_module_in_full():
 
 
 def test_the_plugins_own_tests_pass_with_bt_assembly_testing():
-    import os
-    import subprocess
-    import sys
-
-    environment = {**os.environ, "PYTHONPATH": str(EXAMPLE), "BT_ASSEMBLY_PLUGINS": "builtin"}
-    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                             "test_force_drop.py"], cwd=EXAMPLE, capture_output=True, text=True,
-                            timeout=300, env=environment)
+    result = run_plugin_tests(EXAMPLE, "test_force_drop.py")
     assert result.returncode == 0, result.stdout + result.stderr
     assert "2 passed" in result.stdout

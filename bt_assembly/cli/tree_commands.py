@@ -159,12 +159,7 @@ def cmd_draw(args: argparse.Namespace) -> int:
     text = tree_dot(spec, registry.catalogue)
     suffix = Path(args.out).suffix.lower() if args.out else ".dot"
     if suffix in ("", ".dot", ".gv"):
-        if args.out:
-            write_text(args.out, text)
-            print(f"wrote {args.out}")
-        else:
-            print(text, end="")
-        return 0
+        return _write_or_print(args.out, text)
     if suffix not in (".svg", ".png", ".pdf"):
         raise UsageError(f"draw: cannot write '{suffix}' files; use .dot, .svg, .png or .pdf")
     dot = shutil.which("dot")
@@ -181,14 +176,19 @@ def cmd_draw(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_schema(args: argparse.Namespace) -> int:
-    text = json.dumps(tree_schema(chosen_registry(args)), indent=2) + "\n"
-    if args.out:
-        write_text(args.out, text)
-        print(f"wrote {args.out}")
+def _write_or_print(out: str | None, text: str) -> int:
+    """Write ``text`` to ``out`` (and say so), or print it when no file is named."""
+    if out:
+        write_text(out, text)
+        print(f"wrote {out}")
     else:
         print(text, end="")
     return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    return _write_or_print(args.out, json.dumps(tree_schema(chosen_registry(args)),
+                                                indent=2) + "\n")
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
