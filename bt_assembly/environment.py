@@ -200,10 +200,10 @@ class AssemblyEnvironment(dm_env.Environment):
     def _update_progress(self, opening_commanded: bool) -> float:
         world = self.world
         held = "black" in world.blocks_gripped()
-        lifted = held and world.block_pose("black").position_m[2] > LIFTED_Z_M
+        above = world.block_pose("black").position_m[2] > LIFTED_Z_M
+        lifted = held and above
         releasing = opening_commanded or world.gripper.target_opening_m >= BLOCK_WIDTH_M / 2
-        if self._held_lifted and not held and not releasing and \
-                world.block_pose("black").position_m[2] > LIFTED_Z_M:
+        if self._held_lifted and not held and not releasing and above:
             self._dropped = True
         self._held_lifted = lifted
         self._lifted = self._lifted or lifted
@@ -231,9 +231,9 @@ class AssemblyEnvironment(dm_env.Environment):
             "target_refused": np.float64(self._refused),
         }
         if self.block_poses:
+            poses = [world.block_pose(b) for b in BLOCKS]
             observation["block_poses"] = np.array(
-                [[*world.block_pose(b).position_m, world.block_pose(b).yaw_rad]
-                 for b in BLOCKS], dtype=float)
+                [[*pose.position_m, pose.yaw_rad] for pose in poses], dtype=float)
         if self.images:
             height, width = self.image_size
             frame = world.camera("wrist", width, height)

@@ -362,10 +362,7 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     finally:
         runner.close()
         if log is not None:
-            log.on_end({"type": "end", "outcome": outcome,
-                        "ticks": runner.context.clock.tick,
-                        "time_s": round(runner.context.clock.time_s, 9),
-                        "faults": len(runner.faults)})
+            log.on_end(runner.end_record(outcome))
     failed_node, reason = _failure(records) if outcome != "SUCCESS" else (None, None)
     success = outcome == "SUCCESS" and all(checks.values())
     if outcome == "SUCCESS" and not success:

@@ -190,11 +190,6 @@ class Runner:
         self._notify("on_start", header)
         return header
 
-    @property
-    def faults(self) -> list[dict[str, Any]]:
-        """The contained faults so far (each a ``fault`` event)."""
-        return list(self._faults)
-
     def _inject_faults(self) -> None:
         """Hand the tree the world and plugins as the tree file's faults make them look."""
         from .faults import FaultInjector
@@ -286,9 +281,15 @@ class Runner:
             self.close()
         result = RunResult(outcome, self.context.clock.tick, self.context.clock.time_s,
                            list(self._faults))
-        self._notify("on_end", {"type": "end", "outcome": result.outcome, "ticks": result.ticks,
-                                "time_s": round(result.time_s, 9), "faults": len(result.faults)})
+        self._notify("on_end", self.end_record(result.outcome))
         return result
+
+    def end_record(self, outcome: str) -> dict[str, Any]:
+        """The run log's last record for a run that ended with ``outcome`` now (``run`` sends
+        it to the observers; a caller that ticks the runner itself, as an episode of a
+        campaign does, sends it to its own)."""
+        return {"type": "end", "outcome": outcome, "ticks": self.context.clock.tick,
+                "time_s": round(self.context.clock.time_s, 9), "faults": len(self._faults)}
 
     # -- helpers -------------------------------------------------------------------------
 

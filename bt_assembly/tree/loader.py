@@ -525,7 +525,7 @@ class _Loader:
                   spec_type: NodeType) -> dict[str, str]:
         """A node's ``remap``: each fixed key its type reads or writes -> the blackboard key to
         use instead (a plain name or ``"{key}"``, so that a subtree port can supply it)."""
-        fixed = sorted({k.name for k in (*spec_type.reads, *spec_type.writes) if k.name})
+        fixed = spec_type.fixed_keys()
         label = f"'{spec_type.name}'"
         if not fixed:
             self.error(document, where, f"{label} reads and writes no fixed blackboard key: "

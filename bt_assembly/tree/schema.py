@@ -65,7 +65,7 @@ def node_schema(node_type: NodeType) -> dict[str, Any]:
     for key, holds in CONDITIONS.items():
         params.setdefault(key, {"type": "string", "maxLength": MAX_EXPRESSION_CHARS,
                                 "description": f"A condition ({holds} over blackboard keys)."})
-    fixed = sorted({k.name for k in (*node_type.reads, *node_type.writes) if k.name})
+    fixed = node_type.fixed_keys()
     if fixed:
         key = KEY_PATTERN.pattern[1:-1]
         params["remap"] = {"type": "object", "minProperties": 1,

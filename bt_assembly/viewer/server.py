@@ -141,12 +141,17 @@ def _dumps(value: Any) -> str:
         return json.dumps(strict_json(value), separators=(",", ":"), allow_nan=False)
 
 
+def _payload(fields: dict[str, Any], ticks: list[str]) -> bytes:
+    """An ``/api/run`` body: ``fields`` and ``"ticks"``, the tick records already in strict
+    JSON (a live run keeps them so, and a log's are encoded one by one)."""
+    parts = [f"{json.dumps(key)}:{_dumps(value)}" for key, value in fields.items()]
+    return ("{" + ",".join([*parts, f'"ticks":[{",".join(ticks)}]']) + "}").encode()
+
+
 def run_payload(run: dict[str, Any]) -> bytes:
     """The ``/api/run`` body: :func:`load_run`'s result as strict JSON, record by record."""
-    ticks = ",".join(_dumps(record) for record in run["ticks"])
-    return (f'{{"file":{_dumps(run["file"])},"header":{_dumps(run["header"])},'
-            f'"frames":{_dumps(run.get("frames", []))},'
-            f'"ticks":[{ticks}],"end":{_dumps(run["end"])}}}').encode()
+    return _payload({key: run.get(key, []) for key in ("file", "header", "frames", "end")},
+                    [_dumps(record) for record in run["ticks"]])
 
 
 def _static(name: str) -> bytes:
@@ -282,11 +287,9 @@ class LiveRun:
         while the run goes on) and ``live: true``."""
         with self._lock:
             ticks, header, end = self.ticks[max(0, since):], self.header, self.end
-        stepping = _dumps(self.token) if self.answers is not None else "null"
-        return (f'{{"file":"(live)","live":true,"since":{max(0, since)},'
-                f'"step_token":{stepping},'
-                f'"header":{_dumps(header)},"ticks":[{",".join(ticks)}],'
-                f'"end":{_dumps(end)}}}').encode()
+        return _payload({"file": "(live)", "live": True, "since": max(0, since),
+                         "step_token": self.token if self.answers is not None else None,
+                         "header": header, "end": end}, ticks)
 
 
 class ViewerServer:
@@ -319,7 +322,9 @@ class ViewerServer:
         self._server.live = live
         if self.run is not None:
             self._server.run_json = run_payload(self.run)
-            self._server.frames = recorded_frames(log)
+            self._server.frames = {name: frames_folder(log) / name
+                                   for _, cameras in self.run["frames"]
+                                   for name in cameras.values()}
         if folder:
             self._server.campaign = Path(log)
             self._server.run_json = _dumps({"campaign": load_campaign(log)}).encode()

@@ -87,6 +87,11 @@ class NodeType:
     def all_params(self) -> tuple[Param, ...]:
         return (NAME_PARAM, *self.params)
 
+    def fixed_keys(self) -> list[str]:
+        """The blackboard keys the type reads or writes under fixed names, sorted: what a
+        node's ``remap`` may rename (keys named by a parameter are that parameter's to set)."""
+        return sorted({key.name for key in (*self.reads, *self.writes) if key.name})
+
     def param(self, name: str) -> Param | None:
         return next((p for p in self.all_params() if p.name == name), None)
 

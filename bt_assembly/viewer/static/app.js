@@ -44,7 +44,13 @@ class Viewer {
       for (const group of Object.values(spec.children || {})) group.forEach(walk);
     };
     walk(this.run.header.tree && this.run.header.tree.root);
-    this.ticks.forEach((record, i) => {
+    this.indexFrom(0);
+  }
+
+  // Add the ticks from `start` on to the change lists (a live run's new ticks only).
+  indexFrom(start) {
+    this.ticks.slice(start).forEach((record, offset) => {
+      const i = start + offset;
       for (const [path, status] of Object.entries(record.changed || {})) {
         (this.status[path] = this.status[path] || []).push([i, status]);
       }
@@ -323,15 +329,18 @@ class Viewer {
   // the user moved away from it.
   append(update) {
     const following = this.tick >= this.ticks.length - 1;
+    const start = this.ticks.length;
+    this.ticks.push(...update.ticks);
+    this.run.end = update.end;
     if (!this.skeleton.length && update.header && update.header.skeleton) {
       this.run.header = update.header;  // the page opened before the run started
       this.skeleton = update.header.skeleton;
       this.initialBoard = update.header.blackboard || {};
       this.buildTree();
+      this.index();
+    } else {
+      this.indexFrom(start);
     }
-    this.ticks.push(...update.ticks);
-    this.run.end = update.end;
-    this.index();
     $("tick").max = Math.max(0, this.ticks.length - 1);
     $("outcome").textContent = update.end ? `outcome: ${update.end.outcome}` : "live: running";
     if (update.end) $("next-tick").hidden = true;
