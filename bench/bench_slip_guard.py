@@ -53,13 +53,20 @@ def main(argv: list[str] | None = None) -> int:
     load = round(os.getloadavg()[0], 2)
     skip = 100
     samples = force_stream(skip + args.samples)
-    guards = {tree: tree_guard(tree).make_decider
-              for tree in ("assembly", "assembly_paper")}
-    guards["cnn shipped:zoo, vote 3 of 5"] = lambda: GuardDecision(
-        CnnDetector(weights="shipped:zoo"), VoteAggregator(window=5, threshold=3))
+    # trees/assembly.yaml's guard routes a grasp by its first window: the 3 N stream is
+    # outside its task pair's envelope (the zoo CNN judges it), the same stream at the task's
+    # 5.5 N grip with 0.03 N of noise inside it (the two LSTMs judge it)
+    task_grip = force_stream(skip + args.samples, noise_n=0.03) + 2.5
+    guards = {"assembly (a 3 N grasp: the zoo CNN)": (tree_guard("assembly").make_decider,
+                                                      samples),
+              "assembly (a 5.5 N grasp: the two LSTMs)": (tree_guard("assembly").make_decider,
+                                                          task_grip),
+              "assembly_paper": (tree_guard("assembly_paper").make_decider, samples)}
+    guards["cnn shipped:zoo, vote 3 of 5"] = (lambda: GuardDecision(
+        CnnDetector(weights="shipped:zoo"), VoteAggregator(window=5, threshold=3)), samples)
     rows = []
-    for name, make in guards.items():
-        rows.append({"guard": name, **summary(time_decider(make(), samples, skip))})
+    for name, (make, stream) in guards.items():
+        rows.append({"guard": name, **summary(time_decider(make(), stream, skip))})
     result = {"load_average": load, "samples": args.samples, "budget_us": BUDGET_US,
               "torch_threads": torch.get_num_threads(), "guards": rows}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
@@ -67,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"guard decision per 20 Hz sample, {args.samples} samples, 1 torch thread, load "
           f"average {load} (budget {BUDGET_US:g} us)")
     for row in rows:
-        print(f"{row['guard']:32s} median {row['median_us']:7.1f} us  p99 "
+        print(f"{row['guard']:40s} median {row['median_us']:7.1f} us  p99 "
               f"{row['p99_us']:7.1f} us  mean {row['mean_us']:7.1f} us")
     return 0
 

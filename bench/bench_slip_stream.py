@@ -42,11 +42,12 @@ DETECTORS = ("heuristic", "svm", "random_forest", "rnn", "cnn", "lstm")
 BUDGET_US = 200.0
 
 
-def force_stream(n: int, seed: int = 0) -> np.ndarray:
-    """A grasp at about 3 N: 0.01 N noise, a slow drift and a 0.3 N slip every 100 samples."""
+def force_stream(n: int, seed: int = 0, noise_n: float = 0.01) -> np.ndarray:
+    """A grasp at about 3 N: ``noise_n`` of noise, a slow drift and a 0.3 N slip every 100
+    samples."""
     rng = np.random.default_rng(seed)
     k = np.arange(n)
-    force = 3.0 + 0.2 * np.sin(2 * np.pi * k / 700) + 0.01 * rng.standard_normal(n)
+    force = 3.0 + 0.2 * np.sin(2 * np.pi * k / 700) + noise_n * rng.standard_normal(n)
     force -= 0.3 * (k % 100 >= 60)
     return force
 

@@ -61,9 +61,10 @@ def bt_assembly_register_slip_detectors(register: Register) -> None:
             ``fit``, ``save``, ``load`` must have all four methods). An optional ``PARAMS``
             attribute (a tuple of :class:`bt_assembly.Param`) lets the loader validate the
             parameters given in the tree file. A factory that combines other detectors (as
-            :class:`bt_assembly.slip.ensemble.EnsembleDetector` does) names the parameter
-            holding them in a ``MEMBERS`` attribute: the loader validates each entry there
-            as a slip-detector choice, and the runner passes the built members.
+            :class:`bt_assembly.slip.ensemble.EnsembleDetector` does) names the parameters
+            holding them in a ``MEMBERS`` attribute (a name or a tuple of names): the loader
+            validates each entry there as a slip-detector choice, and the runner passes the
+            built members.
     """
 
 

@@ -62,6 +62,17 @@ ROLE_DEFAULTS: dict[str, str] = {"slip_aggregator": "vote"}
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
+def nested_params(factory: Any) -> tuple[str, ...]:
+    """The parameters of a composite plugin (an ensemble) that hold nested plugin choices of
+    its own kind: its ``MEMBERS`` attribute, a name or a tuple of names (none for a plain
+    plugin). The loader validates each entry there as a choice, the runner passes built
+    instances, and ``validate`` runs each member's own check."""
+    names = getattr(factory, "MEMBERS", None)
+    if names is None:
+        return ()
+    return (names,) if isinstance(names, str) else tuple(names)
+
+
 @dataclass(frozen=True)
 class Registration:
     """One thing a plugin registered.

@@ -29,7 +29,7 @@ from py_trees.common import Status
 from ._version import __version__
 from .context import RunContext, SimClock
 from .errors import PluginError, UsageError, print_traceback
-from .plugins import Registry
+from .plugins import Registry, nested_params
 from .runlog import FORMAT, json_safe
 from .tree.builder import BuiltTree, Substitution, build_tree
 from .tree.spec import PluginChoice, TreeSpec
@@ -72,12 +72,11 @@ def instantiate_plugin(registry: Registry, choice: PluginChoice) -> Any:
     """
     factory = registry.get(choice.kind, choice.name).factory
     params = choice.params
-    nested = getattr(factory, "MEMBERS", None)
     try:
-        if nested is not None:  # a composite plugin (an ensemble) gets its members built
+        for nested in nested_params(factory):  # a composite (an ensemble) gets members built
             params = {**params, nested: [
                 registry.get(choice.kind, member["name"]).factory(**member["params"])
-                for member in params[nested]]}
+                for member in params.get(nested) or []]}
         return factory(**params)
     except Exception as error:
         plugin = registry.get(choice.kind, choice.name).plugin

@@ -142,6 +142,15 @@ def test_transfer_report_and_train_zoo(small_zoo, tmp_path):
                                                                           "in_domain"}
     markdown = (tmp_path / "out" / "transfer.md").read_text()
     assert "| `paper_svm` |" in markdown and "Targets missed by `grasp_cnn`" in markdown
+    # no configuration: the trees are re-scored, the rows made on the same traces kept
+    again = build_transfer_report(small_zoo, tmp_path / "out", configs=[],
+                                  trees=["assembly_heuristic"], windows_per_domain=400)
+    assert set(again["configs"]) == {"paper_svm", "grasp_cnn"}
+    assert set(again["trees"]) == {"assembly_heuristic"}
+    assert "kept from a run of" in (tmp_path / "out" / "transfer.md").read_text()
+    other = build_transfer_report(small_zoo, tmp_path / "out", configs=[], trees=[],
+                                  windows_per_domain=500)
+    assert other["configs"] == {} and other["trees"] == {}  # other traces: nothing kept
     meta = train_zoo_detector("grasp_cnn", small_zoo, tmp_path / "cnn_zoo.pt",
                               windows_per_domain=400, epochs=1)
     loaded = NeuralDetector("cnn", weights=str(tmp_path / "cnn_zoo.pt"))

@@ -12,7 +12,10 @@
 # both trained with rel-motion(5) tags on the push phase of recorded task episodes (and the
 # 2 s before it), half of them tugged (bt-assembly slip generate task --tugs); their mean
 # probability is flagged at 0.5 and slip is declared when more than 5 of the last 10 flags
-# are set. On seeds 0-99 (bt-assembly eval trees/assembly.yaml --episodes 100) it declared
+# are set. They judge the grasps of this gripper (its envelope below); any other grasp (the
+# tree on another gripper, or a slip set of another one) is judged by the detector trained
+# across slip domains, which transfers where the task's pair does not (README, slip
+# detection across domains). On seeds 0-99 (bt-assembly eval trees/assembly.yaml --episodes 100) it declared
 # every slip, 98 of 98, and succeeded 100 times (README, the task's campaigns). The
 # rig-trained Model 1 (`weights: shipped`, the plugin's default) does not transfer to the
 # gripper's push (reports/slip/README.md says by how much).
@@ -34,6 +37,13 @@ plugins:
         - {name: lstm, params: {weights: "shipped:task"}}
         - {name: lstm, params: {weights: "shipped:task_gradient"}}
       combine: mean
+      # the grasps the task LSTMs were trained on (bt-assembly slip envelope task data/task):
+      # a grasp whose first window reads another grip level or load-cell noise is another
+      # gripper's, and the CNN trained on every slip domain judges it (flagged at the
+      # threshold calibrated in its weights file)
+      envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883]}
+      elsewhere:
+        - {name: cnn, params: {weights: "shipped:zoo"}}
   slip_aggregator: {name: vote, params: {window: 10, threshold: 6}}
 
 subtrees:

@@ -46,6 +46,10 @@ class SlipGuard(Behaviour):
       declares none), such as weights full of NaN would give;
     - never SUCCESS: run it in a ``parallel`` beside the guarded motion, which ends the guard.
 
+    With a detector that routes each grasp by its quiet state (an ``ensemble`` with an
+    ``envelope``, :mod:`bt_assembly.slip.ensemble`), a ``grasp_envelope`` event, once per
+    grasp, says which of its detectors judge it (``judging``) and the grasp's level and noise.
+
     What it decides from a valid sample (the lost-grasp and force-step checks, the detector and
     the aggregator) is :class:`bt_assembly.slip.decision.GuardDecision`, which the slip study
     runs offline to score the same guard.
@@ -138,6 +142,7 @@ class SlipGuard(Behaviour):
         self._fed = 0
         self._fill = MAX_WINDOW_SIZE
         self._history_problem: tuple[str, float] | None = None
+        self._judging_recorded = False
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
@@ -168,12 +173,15 @@ class SlipGuard(Behaviour):
         self._repeats = 0
         self._fed = 0
         self._history_problem = None
+        self._judging_recorded = False
 
     def _feed(self, force_n: float) -> tuple[float, str | None]:
         """Feed one sample to the detector: its output, and why that output cannot be trusted
         (None while it can)."""
         probability = float(self._detector.update(force_n))
         self._fed += 1
+        if not self._judging_recorded:
+            self._record_judging()
         if probability != probability:  # NaN: a window filling, until a full one was fed
             if self._fed < self._fill:
                 return probability, None
@@ -182,6 +190,23 @@ class SlipGuard(Behaviour):
         if not 0.0 <= probability <= 1.0:
             return probability, f"returned {probability!r}, not a probability in [0, 1]"
         return probability, None
+
+    def _record_judging(self) -> None:
+        """Once a detector that routes grasps (an ensemble with an envelope) has chosen who
+        judges this one, a ``grasp_envelope`` event says which, with the grasp's quiet
+        state."""
+        state = getattr(self._detector, "quiet_state", None)
+        judging = getattr(self._detector, "judging", None)
+        if state is None or judging is None:
+            return
+        self._judging_recorded = True
+        level, noise = state
+        where = "inside" if judging == "members" else "outside"
+        self.context.record(self.path, "grasp_envelope",
+                            f"the grasp reads {level:.2f} N with {noise:.3f} N of noise, "
+                            f"{where} the members' envelope: judged by the {judging} "
+                            f"detectors", judging=judging, level_n=round(level, 4),
+                            noise_n=round(noise, 5))
 
     def _detector_fault(self, problem: str, probability: float) -> Status:
         """Fail safe on an invalid detector output: a ``detector_fault`` event naming the

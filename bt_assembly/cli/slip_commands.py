@@ -1,5 +1,6 @@
-"""``bt-assembly slip generate|train|report|transfer|train-zoo``: slip datasets, detector training,
-the paper's Tables I-III and the leave-one-domain-out event scores. Every action imports its
+"""``bt-assembly slip generate|train|report|transfer|envelope|train-zoo``: slip datasets,
+detector training, the paper's Tables I-III, the leave-one-domain-out event scores and the
+envelope of a set's grasps. Every action imports its
 study module when it runs, so the other commands never load torch."""
 
 from __future__ import annotations
@@ -130,6 +131,23 @@ def cmd_slip_train_zoo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_slip_envelope(args: argparse.Namespace) -> int:
+    import json
+
+    from ..slip_study.zoo import load_domain, traces_envelope
+
+    traces = load_domain(args.domain, args.data)
+    envelope = traces_envelope(traces).as_dict()
+    if args.json:
+        print(json.dumps(envelope))
+        return 0
+    print(f"# the grasps of {args.data} ({args.domain}, {len(traces)} traces): the level and "
+          f"noise of the window a guard calibrates on, all of them, widened x1.25")
+    print("envelope: {" + ", ".join(f"{key}: [{low:g}, {high:g}]"
+                                    for key, (low, high) in envelope.items()) + "}")
+    return 0
+
+
 def add_parsers(sub) -> None:
     """Add ``slip`` and its actions to ``sub``, the main command's subparsers."""
     p = sub.add_parser("slip", help="slip datasets and detector training")
@@ -200,7 +218,8 @@ def add_parsers(sub) -> None:
                    help="the folder with one set per domain (data/rig, data/xarm, ...)")
     q.add_argument("--out", required=True, metavar="DIR")
     q.add_argument("--configs", metavar="A,B", help="configurations to run (default: all; "
-                   "'none': only score the trees)")
+                   "'none': only score the trees, keeping the other rows of the report "
+                   "already in --out)")
     q.add_argument("--tree", action="append", metavar="FILE",
                    help="a tree whose guard is scored as it ships (default: the shipped ones)")
     q.add_argument("--no-trees", action="store_true", help="score no shipped tree")
@@ -216,6 +235,14 @@ def add_parsers(sub) -> None:
     q.add_argument("--seed", type=non_negative_int, default=0, metavar="N")
     q.add_argument("--quiet", action="store_true", help="no progress lines")
     q.set_defaults(func=cmd_slip_transfer)
+
+    q = slip.add_parser("envelope", help="the grip level and load-cell noise of a slip set's "
+                        "grasps: an ensemble's envelope for the detectors trained on it")
+    q.add_argument("domain", choices=["rig", "xarm", "task", *_domain_names()],
+                   help="the set's domain (rig, xarm, task or a slip domain)")
+    q.add_argument("data", metavar="DIR", help="the set's folder (bt-assembly slip generate)")
+    q.add_argument("--json", action="store_true", help="print the envelope as JSON")
+    q.set_defaults(func=cmd_slip_envelope)
 
     q = slip.add_parser("train-zoo", help="train a guard configuration on every slip domain "
                         "and save its detector")

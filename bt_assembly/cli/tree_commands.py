@@ -17,7 +17,7 @@ from typing import Any
 
 from ..console import ConsolePrinter
 from ..errors import BtAssemblyError, Diagnostic, TreeError, UsageError, available
-from ..plugins import KINDS, Registry
+from ..plugins import KINDS, Registry, nested_params
 from ..resources import builtin_trees, resolve_tree
 from ..runlog import JsonlLog
 from ..runner import Runner
@@ -48,10 +48,10 @@ def plugin_problems(spec: Any, registry: Registry) -> list[Diagnostic]:
     choices = [c for cs in spec.plugins.values() for c in cs]
     for choice in [*choices, *([spec.scene] if spec.scene is not None else [])]:
         factory = registry.get(choice.kind, choice.name).factory
-        nested = getattr(factory, "MEMBERS", None)
-        checks = [(f"{choice.role} member {i} '{m['name']}'",
-                   registry.get(choice.kind, m["name"]).factory, m["params"])
-                  for i, m in enumerate(choice.params.get(nested) or [] if nested else [])]
+        checks = [(f"{choice.role} {'member' if nested == 'members' else nested} {i} "
+                   f"'{m['name']}'", registry.get(choice.kind, m["name"]).factory, m["params"])
+                  for nested in nested_params(factory)
+                  for i, m in enumerate(choice.params.get(nested) or [])]
         checks.append((f"{choice.role} '{choice.name}'", factory, choice.params))
         for label, member_factory, params in checks:
             check = getattr(member_factory, "check", None)

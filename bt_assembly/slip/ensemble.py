@@ -28,6 +28,22 @@ The runner builds the members from the registry and hands the instances to
 evaluation), not a :class:`~bt_assembly.protocols.TrainableSlipDetector`: its members are
 trained, each with ``bt-assembly slip train``, so it has no ``fit``, ``save`` or ``load``
 (``slip train --detector ensemble`` says to train the members).
+
+**Specialists and the rest** (``envelope`` and ``elsewhere``). Members trained on one gripper
+(the task-trained pair above) judge that gripper's grasps and miss most slips of another
+one. Given an ``envelope`` (:mod:`bt_assembly.slip.envelope`: the grip level and load-cell
+noise of the grasps the members were trained on, measured with ``bt-assembly slip envelope
+DATA``), the ensemble reads each grasp's first window, and the members judge the grasp when
+its quiet state lies in the envelope, the ``elsewhere`` members (detectors trained across
+domains) when it does not. The choice holds until the next reset (a new grasp):
+
+.. code-block:: yaml
+
+          combine: mean
+          envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883]}
+          elsewhere:
+            - {name: lstm, params: {weights: shipped}}
+            - {name: cnn, params: {weights: "shipped:zoo"}}
 """
 
 from __future__ import annotations
@@ -40,31 +56,48 @@ import numpy as np
 from ..protocols import StreamingSlipDetector
 from ..vocabulary.params import REQUIRED, Param
 from .detector import MAX_WINDOW_SIZE
+from .envelope import GraspEnvelope, quiet_state
 
 COMBINERS = ("mean", "max")
+#: Which group judges the current grasp (:attr:`EnsembleDetector.judging`).
+GROUPS = ("members", "elsewhere")
 
 
 class EnsembleDetector(StreamingSlipDetector):
     """Slip probability as the mean (or the max) of its members' probabilities.
 
-    Streaming: every sample goes to every member; the probability is NaN until each member has
-    a full window. A window is flagged at ``threshold``, as for any detector, and the tree's
+    Streaming: every sample goes to every member (of the group judging the grasp); the
+    probability is NaN until each has a full window. A window is flagged at ``threshold``, as for any detector, and the tree's
     aggregator decides on the flags.
+
+    With an ``envelope``, the first :attr:`window_size` samples after a reset go to both
+    groups, and their quiet state (:func:`~bt_assembly.slip.envelope.quiet_state`) picks the
+    group that judges the grasp (:attr:`judging`): the members inside the envelope, the
+    ``elsewhere`` members outside it. Only that group is fed from then on. On windows
+    (:meth:`predict_proba`) each window is routed by its own quiet state, as a stream's first
+    window is.
 
     Args:
         members: the detectors (objects with ``reset``, ``update`` and ``predict_proba``).
         combine: ``mean`` (the default: a member must be joined by evidence from the others)
             or ``max`` (any member's confidence is enough: fewer misses, more false alarms).
         threshold: probability at or above which a window is flagged.
+        envelope: None, or the grasps the members judge (a
+            :class:`~bt_assembly.slip.envelope.GraspEnvelope` or its mapping).
+        elsewhere: the detectors that judge grasps outside the envelope (combined the same
+            way); given exactly when ``envelope`` is.
+        elsewhere_threshold: the flag threshold while the elsewhere members judge (None:
+            the mean of their own ``threshold``, a weights file's calibrated one).
 
     Raises:
-        ValueError: no members, a member without the streaming methods, or an unknown
-            ``combine``.
+        ValueError: no members, a member without the streaming methods, an unknown
+            ``combine``, a malformed envelope, or an envelope without ``elsewhere`` members
+            (or those without an envelope).
     """
 
-    #: The parameter that holds nested plugin choices of the same kind: the loader validates
+    #: The parameters that hold nested plugin choices of the same kind: the loader validates
     #: them as choices and the runner passes built instances.
-    MEMBERS = "members"
+    MEMBERS = GROUPS
 
     PARAMS = (
         Param("members", "list", "The member detectors: plugin choices (a name, or {name, "
@@ -74,66 +107,152 @@ class EnsembleDetector(StreamingSlipDetector):
               choices=COMBINERS, blackboard=False),
         Param("threshold", "float", "Probability at which a window is flagged.", default=0.5,
               minimum=0.01, maximum=0.99, blackboard=False),
+        Param("envelope", "dict", "The grasps the members judge: {level_n: [low, high], "
+              "noise_n: [low, high]} of a grasp's first window (bt-assembly slip envelope); "
+              "null: every grasp.", default=None, blackboard=False),
+        Param("elsewhere", "list", "The detectors that judge the grasps outside the envelope "
+              "(plugin choices, as members).", default=[], blackboard=False),
+        Param("elsewhere_threshold", "float", "Probability at which a window judged by the "
+              "elsewhere members is flagged; absent: the mean of their own thresholds.",
+              default=None, minimum=0.01, maximum=0.99, blackboard=False),
     )
 
-    def __init__(self, members: list[Any], combine: str = "mean", threshold: float = 0.5):
+    def __init__(self, members: list[Any], combine: str = "mean", threshold: float = 0.5,
+                 envelope: GraspEnvelope | dict[str, Any] | None = None,
+                 elsewhere: list[Any] | None = None, elsewhere_threshold: float | None = None):
         if not members:
             raise ValueError("an ensemble needs at least one member detector")
-        for index, member in enumerate(members):
-            missing = [m for m in ("reset", "update", "predict_proba")
-                       if not callable(getattr(member, m, None))]
-            if missing:
-                raise ValueError(f"ensemble member {index} ({member!r}) lacks "
-                                 f"{', '.join(missing)}")
+        elsewhere = list(elsewhere or [])
+        for group, detectors in zip(GROUPS, (members, elsewhere), strict=True):
+            for index, member in enumerate(detectors):
+                missing = [m for m in ("reset", "update", "predict_proba")
+                           if not callable(getattr(member, m, None))]
+                if missing:
+                    label = "member" if group == "members" else "elsewhere member"
+                    raise ValueError(f"ensemble {label} {index} ({member!r}) lacks "
+                                     f"{', '.join(missing)}")
         if combine not in COMBINERS:
             raise ValueError(f"combine must be one of {', '.join(COMBINERS)}, got {combine!r}")
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"threshold must be in (0, 1), got {threshold}")
+        if isinstance(envelope, GraspEnvelope):
+            envelope = envelope.as_dict()
+        problems = self.check({"envelope": envelope, "elsewhere": elsewhere})
+        if problems:
+            raise ValueError(problems[0])
+        envelope = GraspEnvelope.from_mapping(envelope) if envelope is not None else None
+        if elsewhere and elsewhere_threshold is None:
+            elsewhere_threshold = float(np.mean([getattr(m, "threshold", 0.5)
+                                                 for m in elsewhere]))
+        if elsewhere_threshold is not None and not 0.0 < elsewhere_threshold < 1.0:
+            raise ValueError(f"elsewhere_threshold must be in (0, 1), got "
+                             f"{elsewhere_threshold}")
         self.members = list(members)
+        self.elsewhere = elsewhere
+        self.envelope: GraspEnvelope | None = envelope
         self.combine = combine
         self.threshold = float(threshold)
-        self._latest = np.empty(len(self.members))
+        self.elsewhere_threshold = elsewhere_threshold
+        #: The group judging the current grasp (one of :data:`GROUPS`); None while the first
+        #: window of a grasp with an envelope fills.
+        self.judging: str | None = None if envelope is not None else "members"
+        self.quiet_state: tuple[float, float] | None = None
+        self._first: list[float] = []
+        self._active = self.members
+
+    @classmethod
+    def check(cls, params: dict[str, Any]) -> list[str]:
+        """Problems with a tree file's ensemble parameters that its members' own checks do
+        not find (``bt-assembly validate``): a malformed envelope, or an envelope without
+        elsewhere members (or those without one).
+
+        Returns:
+            One-line problems; empty when they fit together.
+        """
+        envelope, elsewhere = params.get("envelope"), params.get("elsewhere") or []
+        if (envelope is None) != (not elsewhere):
+            return ["an ensemble's envelope and its elsewhere members come together: the "
+                    "members judge the grasps inside it, the elsewhere members the others"]
+        if envelope is not None:
+            try:
+                GraspEnvelope.from_mapping(envelope)
+            except ValueError as error:
+                return [str(error)]
+        return []
 
     def reset(self) -> None:
         """Forget the streaming history of every member (a new grasp)."""
-        for member in self.members:
+        for member in (*self.members, *self.elsewhere):
             member.reset()
+        self._first = []
+        self.quiet_state = None
+        self.judging = None if self.envelope is not None else "members"
+        self._active = self.members
 
     def update(self, force_n: float) -> float:
-        """Push one 20 Hz sample to every member; the combined probability (NaN until every
-        member has a full window).
+        """Push one 20 Hz sample to the members judging the grasp; the combined probability
+        (NaN until every such member has a full window).
 
         Raises:
             ValueError: for a NaN or infinite sample (from the members).
         """
-        for index, member in enumerate(self.members):
-            self._latest[index] = member.update(force_n)
-        self._check(self._latest)
-        if np.isnan(self._latest).any():
+        if self.judging is None:
+            return self._calibrating(force_n)
+        return self._stream(self._active, force_n)
+
+    def _stream(self, detectors: list[Any], force_n: float) -> float:
+        latest = np.array([member.update(force_n) for member in detectors], dtype=float)
+        self._check(latest, detectors=detectors)
+        if np.isnan(latest).any():
             return math.nan
-        return float(self._combined(self._latest, axis=0))
+        return float(self._combined(latest, axis=0))
+
+    def _calibrating(self, force_n: float) -> float:
+        """Feed both groups while the grasp's first window fills; then pick the judging one."""
+        outputs = [self._stream(group, force_n) for group in (self.members, self.elsewhere)]
+        self._first.append(float(force_n))
+        if len(self._first) < self.window_size:
+            return math.nan
+        assert self.envelope is not None
+        self.quiet_state = quiet_state(self._first)
+        inside = self.envelope.contains(*self.quiet_state)
+        self.judging = GROUPS[0] if inside else GROUPS[1]
+        self._active = self.members if inside else self.elsewhere
+        self._first = []
+        return outputs[0] if inside else outputs[1]
 
     @property
     def window_size(self) -> int:
-        """Samples after which every member has a full window (the largest member window;
-        :data:`~bt_assembly.slip.detector.MAX_WINDOW_SIZE` for a member that declares none):
-        the ensemble's output is NaN before, and must not be after."""
-        sizes = [getattr(m, "window_size", MAX_WINDOW_SIZE) for m in self.members]
+        """Samples after which every member has a full window (the largest member window, of
+        both groups; :data:`~bt_assembly.slip.detector.MAX_WINDOW_SIZE` for a member that
+        declares none): the ensemble's output is NaN before, and must not be after."""
+        sizes = [getattr(m, "window_size", MAX_WINDOW_SIZE)
+                 for m in (*self.members, *self.elsewhere)]
         return max(s if isinstance(s, int) and 1 <= s <= MAX_WINDOW_SIZE else MAX_WINDOW_SIZE
                    for s in sizes)
 
     def predict_proba(self, windows: np.ndarray) -> np.ndarray:
         """Combined probabilities of windows of shape (n, w); every member must take ``w``.
+        With an envelope, each window is judged by the group its own quiet state picks.
 
         Raises:
             ValueError: a member returned something other than probabilities in [0, 1].
         """
+        windows = np.asarray(windows, dtype=float)
+        out = self._predicted(self.members, windows)
+        outside = self._outside(windows)
+        if outside.any():
+            out[outside] = self._predicted(self.elsewhere, windows[outside])
+        return out
+
+    def _predicted(self, detectors: list[Any], windows: np.ndarray) -> np.ndarray:
         probabilities = np.stack([np.asarray(m.predict_proba(windows), dtype=float)
-                                  for m in self.members])
-        self._check(probabilities, batch=True)
+                                  for m in detectors])
+        self._check(probabilities, batch=True, detectors=detectors)
         return self._combined(probabilities, axis=0)
 
-    def _check(self, probabilities: np.ndarray, batch: bool = False) -> None:
+    def _check(self, probabilities: np.ndarray, batch: bool = False,
+               detectors: list[Any] | None = None) -> None:
         """Refuse a member's output outside [0, 1] (NaN is let through while streaming: a
         window filling, which the slip guard bounds by :attr:`window_size`): the mean would
         hide it (-6.6 beside 0.9 averages to a valid-looking probability).
@@ -145,18 +264,40 @@ class EnsembleDetector(StreamingSlipDetector):
         if not batch:
             bad &= ~np.isnan(probabilities)
         if bad.any():
+            detectors = self.members if detectors is None else detectors
+            label = "member" if detectors is self.members else "elsewhere member"
             index = int(np.argwhere(bad)[0][0])
             value = probabilities[index][bad[index]][0] if batch else probabilities[index]
-            raise ValueError(f"ensemble member {index} ({type(self.members[index]).__name__}) "
+            raise ValueError(f"ensemble {label} {index} ({type(detectors[index]).__name__}) "
                              f"returned {float(value)!r}, not a probability in [0, 1]")
 
+    def flag(self, probability: float) -> bool:
+        """Whether a probability is flagged: at or above :attr:`threshold` while the members
+        judge the grasp, :attr:`elsewhere_threshold` while the elsewhere members do."""
+        if self.judging == "elsewhere":
+            return bool(probability >= self.elsewhere_threshold)
+        return bool(probability >= self.threshold)
+
     def predict(self, windows: np.ndarray) -> np.ndarray:
-        """0/1 flags: probability at or above :attr:`threshold`."""
-        return self.predict_proba(windows) >= self.threshold
+        """0/1 flags: probability at or above the threshold of the group judging each window
+        (:meth:`flag`)."""
+        windows = np.asarray(windows, dtype=float)
+        outside = self._outside(windows)
+        thresholds = np.where(outside, self.elsewhere_threshold or 0.5, self.threshold)
+        return self.predict_proba(windows) >= thresholds
+
+    def _outside(self, windows: np.ndarray) -> np.ndarray:
+        """Per window, whether its own quiet state lies outside the envelope (never without
+        one)."""
+        if self.envelope is None:
+            return np.zeros(windows.shape[0], dtype=bool)
+        return np.array([not self.envelope.contains(*quiet_state(w)) for w in windows],
+                        dtype=bool)
 
     def _combined(self, probabilities: np.ndarray, axis: int) -> Any:
         return probabilities.mean(axis=axis) if self.combine == "mean" \
             else probabilities.max(axis=axis)
 
     def __repr__(self) -> str:
-        return f"EnsembleDetector({len(self.members)} members, combine={self.combine!r})"
+        rest = f", {len(self.elsewhere)} elsewhere" if self.elsewhere else ""
+        return f"EnsembleDetector({len(self.members)} members{rest}, combine={self.combine!r})"

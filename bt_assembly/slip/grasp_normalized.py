@@ -41,6 +41,13 @@ LEVEL_FRACTION = 0.005
 FLOOR_N = 0.003
 
 
+def reading_noise(quiet_n: np.ndarray) -> float:
+    """The noise of one reading in a quiet stretch: 1.4826 x the median absolute deviation of
+    the sample-to-sample changes, over sqrt(2) (robust to a spike, unmoved by a slow drift)."""
+    steps = np.diff(np.asarray(quiet_n, dtype=float))
+    return 1.4826 * float(np.median(np.abs(steps - np.median(steps)))) / math.sqrt(2.0)
+
+
 class GraspNormalizer:
     """The per-grasp scale of a stream (see the module docstring).
 
@@ -73,9 +80,7 @@ class GraspNormalizer:
         level = float(np.median(quiet))
         if self.scale == "level":
             return level, max(abs(level), self.floor_n)
-        steps = np.diff(quiet)
-        noise = 1.4826 * float(np.median(np.abs(steps - np.median(steps)))) / math.sqrt(2.0)
-        return level, max(noise, self.level_fraction * abs(level), self.floor_n)
+        return level, max(reading_noise(quiet), self.level_fraction * abs(level), self.floor_n)
 
     def normalize(self, force_n: np.ndarray) -> np.ndarray:
         """A whole grasp's stream (from its first settled sample) normalized as the streaming

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..plugins import nested_params
 from ..slip.windows import TAG_MIN_FLAGS, sliding_windows, tag_windows, window_counts
 from .datasets import RigDataset
 from .labels import REL_SPEED_THRESHOLD_M_S, incipient_labels, relative_motion_labels
@@ -253,7 +254,7 @@ def train_detector(factory: Any, name: str, *, data: str | Path, out: str | Path
     """
     from .datasets import load_rig_dataset
 
-    if getattr(factory, "MEMBERS", None) is not None:
+    if nested_params(factory):
         raise UsageError(f"slip train: '{name}' combines trained detectors and is not trained "
                          f"itself; train each of its members")
     untrainable = [m for m in ("fit", "predict_proba", "save", "load")

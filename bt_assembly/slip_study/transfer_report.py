@@ -101,7 +101,8 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
         data_root: the folder holding one set per domain (``data_root/NAME``; absent domains
             are left out and listed).
         out_dir: where ``transfer.json`` and ``transfer.md`` go.
-        configs: names of :data:`CONFIGS` to run.
+        configs: names of :data:`CONFIGS` to run (none: keep the rows of a report already in
+            ``out_dir`` made on the same traces, and re-score only ``trees``).
         trees: tree files whose guards are scored as they ship.
         guard: the configuration whose held-out figures are checked against the targets.
         seed: the seed of the subsampling, the splits and the training.
@@ -125,6 +126,10 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
         "missing_domains": [n for n in DOMAIN_NAMES if n not in zoo],
         "configs": {}, "trees": {}, "guard": guard,
     }
+    if not configs:
+        report["configs"], report["trees"], kept_wall_s = _kept_rows(out_dir, report)
+        if report["configs"]:
+            report["configs_wall_s"] = kept_wall_s
     for name in configs:
         config = CONFIGS[name]
         if epochs is not None:
@@ -151,6 +156,24 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
             for name, result in report["configs"][guard]["domains"].items()}
     _write(out_dir, report, started)
     return report
+
+
+def _kept_rows(out_dir: str | Path, report: dict[str, Any]
+               ) -> tuple[dict[str, Any], dict[str, Any], float | None]:
+    """The configuration and tree rows of the report already in ``out_dir`` when it was made
+    on the same traces (seed, traces per domain, training windows and domains): run with no
+    configuration, the report re-scores the trees it is given and keeps the rest, so a
+    changed shipped tree is measured in minutes rather than the table's half hour."""
+    path = Path(out_dir) / "transfer.json"
+    try:
+        old = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    except (OSError, ValueError):
+        old = {}
+    if not old or any(old.get(key) != report[key]
+                      for key in ("seed", "max_traces", "windows_per_domain", "domains")):
+        return {}, {}, None
+    return (dict(old.get("configs", {})), dict(old.get("trees", {})),
+            old.get("configs_wall_s", old.get("wall_s")))
 
 
 def _write(out_dir: str | Path, report: dict[str, Any], started: float) -> None:
@@ -230,5 +253,8 @@ def transfer_markdown(report: dict[str, Any]) -> str:
         for name, misses in report["guard_misses"].items():
             lines.append(f"- {name}: {'; '.join(misses) if misses else 'all met'}")
         lines.append("")
-    lines.append(f"Made in {report['wall_s']:.0f} s (seed {report['seed']}).")
+    kept = report.get("configs_wall_s")
+    lines.append(f"Made in {report['wall_s']:.0f} s (seed {report['seed']})"
+                 + (f"; the configuration rows kept from a run of {kept:.0f} s." if kept
+                    else "."))
     return "\n".join(lines) + "\n"

@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
+from ..slip.envelope import GraspEnvelope, measure_envelope, quiet_state
+from ..slip.windows import WINDOW
 from .traces import SlipTrace
 
 #: The sets made by the earlier generators, read through their own loaders.
@@ -74,7 +76,8 @@ def task_traces(directory: str | Path) -> list[SlipTrace]:
                       rel_speed_m_s=np.abs(np.asarray(data.rel_speed_20hz_m_s[i], dtype=float)),
                       slip_speed_m_s=data.slip_speed_m_s,
                       params={"grip": kept[i].get("grip"), "seed": kept[i].get("seed"),
-                              "tugged": bool(kept[i].get("faults"))})
+                              "tugged": bool(kept[i].get("faults")),
+                              "pre_samples": int(kept[i].get("pre_samples", 0))})
             for i in range(len(data))]
 
 
@@ -108,3 +111,30 @@ def load_zoo(root: str | Path, names: Sequence[str] = DOMAIN_NAMES, *,
             continue
         zoo[name] = load_domain(name, folder)
     return zoo
+
+
+def first_window(trace: SlipTrace, window: int = WINDOW) -> np.ndarray:
+    """The ``window`` readings an ensemble with an envelope reads the grasp's quiet state from
+    when a guard watches ``trace``'s grasp: its first ones from ``start``; on a task trace
+    (which begins 2 s before its push, ``pre_samples``), the last ones before the push, which
+    the live guard of ``trees/assembly.yaml`` fills its first window with (``history_s: 1``):
+    the grasp has settled there, while its first second still rings."""
+    force = np.asarray(trace.force_n, dtype=float)
+    pre = int(trace.params.get("pre_samples") or 0)
+    if trace.domain == "task" and pre >= window:
+        return force[pre - window:pre]
+    return force[trace.start:trace.start + window]
+
+
+def traces_envelope(traces: Sequence[SlipTrace]) -> GraspEnvelope:
+    """The envelope (:func:`~bt_assembly.slip.envelope.measure_envelope`) of the grasps of
+    ``traces``, from each one's first window (``bt-assembly slip envelope``).
+
+    Raises:
+        UsageError: no trace has a full first window.
+    """
+    states = [quiet_state(first) for first in map(first_window, traces)
+              if first.shape[0] == WINDOW and np.isfinite(first).all()]
+    if not states:
+        raise UsageError("no trace has a full first window to measure an envelope on")
+    return measure_envelope(states)

@@ -48,7 +48,7 @@ from typing import Any
 
 from ..errors import Diagnostic, TreeError, UsageError, available, did_you_mean
 from ..files import MAX_TREE_BYTES, FileRefused, read_bounded
-from ..plugins import ROLES, Registry
+from ..plugins import ROLES, Registry, nested_params
 from ..resources import trees_dir
 from ..vocabulary.catalogue import NodeKind, NodeType
 from ..vocabulary.params import (
@@ -710,25 +710,28 @@ class _Loader:
                     self.error(document, name_path, f"missing required parameter "
                                f"'{param.name}' for {role} '{name}'")
             params = {**{p.name: p.default for p in declared if not p.required}, **params}
-        nested = getattr(registration.factory, "MEMBERS", None)
-        if nested is not None and isinstance(params.get(nested), list):
-            params = {**params, nested: self.members(document, role, kind, params[nested],
-                                                     (*params_path, nested))}
+        required = {p.name for p in declared or () if p.required}
+        for nested in nested_params(registration.factory):
+            if isinstance(params.get(nested), list):
+                params = {**params, nested: self.members(
+                    document, role, kind, params[nested], (*params_path, nested),
+                    required=nested in required)}
         return PluginChoice(role, kind, name, params, self.location(document, name_path))
 
     def members(self, document: YamlDocument, role: str, kind: str, raw: list[Any],
-                path: YamlPath) -> list[dict[str, Any]]:
+                path: YamlPath, required: bool = True) -> list[dict[str, Any]]:
         """The member choices of a composite plugin (an ensemble), each validated as a
-        choice of ``kind``, as ``{name, params}`` with defaults filled in. A member cannot be
-        a composite itself (which also keeps a self-referencing YAML alias finite)."""
-        if not raw:
+        choice of ``kind``, as ``{name, params}`` with defaults filled in (at least one where
+        the parameter is ``required``). A member cannot be a composite itself (which also
+        keeps a self-referencing YAML alias finite)."""
+        if not raw and required:
             self.error(document, path, f"{role}: needs at least one member")
         members = []
         for index, item in enumerate(raw):
             where: YamlPath = (*path, index)
             name = item.get("name") if isinstance(item, dict) else item
-            if isinstance(name, str) and name in self.registry.entries[kind] and getattr(
-                    self.registry.get(kind, name).factory, "MEMBERS", None) is not None:
+            if isinstance(name, str) and name in self.registry.entries[kind] and nested_params(
+                    self.registry.get(kind, name).factory):
                 self.error(document, where, f"{role}: a '{name}' cannot be a member")
                 continue
             choice = self.choice(document, f"{role} member", kind, item, where)

@@ -186,7 +186,10 @@ class Param:
         return self.type in ("node", "nodes")
 
     def check(self, value: Any) -> str | None:
-        """Return why ``value`` is not acceptable for this parameter, or None when it is."""
+        """Return why ``value`` is not acceptable for this parameter, or None when it is
+        (``null`` is, where the default is None: the schema allows it there too)."""
+        if value is None and self.default is None:
+            return None
         problem = type_problem(self.type, value, self.items)
         if problem:
             return problem
