@@ -8,7 +8,9 @@ domains exactly as ``shipped:zoo`` was (the ``grasp_cnn`` configuration, its fla
 calibrated on their quiet stable stretches), put in the shipped tree's place, and the whole
 guard (envelope, vote of 6 in 10, force-step and lost-grasp checks) is scored on the domain
 held out: the guard's figure for a gripper it has never seen. Also counts how many of each
-domain's grasps the envelope gives to the task pair.
+domain's grasps the envelope gives to the task pair (on a task trace, fed from 2 s before
+its push, the first window is the grasp's ringing second, not the live guard's second before
+the push, so some go to the CNN here that the live guard gives to the pair).
 
     python bench/slip_routed_guard.py [--data data] [--traces 200] [--windows 10000]
 
@@ -27,12 +29,11 @@ from pathlib import Path
 from bt_assembly.plugins import load_registry
 from bt_assembly.slip.decision import GuardDecision
 from bt_assembly.slip.ensemble import EnsembleDetector
-from bt_assembly.slip.envelope import quiet_state
-from bt_assembly.slip_study.events import score_traces
+from bt_assembly.slip_study.events import EventScore, run_decider, score_trace
 from bt_assembly.slip_study.transfer import train_guard
 from bt_assembly.slip_study.transfer_report import CONFIGS, subsample
 from bt_assembly.slip_study.tree_guards import tree_guard
-from bt_assembly.slip_study.zoo import first_window, load_zoo
+from bt_assembly.slip_study.zoo import load_zoo
 
 TREE = "trees/assembly.yaml"
 
@@ -84,12 +85,14 @@ def main() -> int:
                                         elsewhere_threshold=general.threshold)
             return GuardDecision(detector, registry.get("slip_aggregators", kind).factory(
                 **aggregator), lost_fraction=shipped.guard_params["lost_fraction"],
-                step_fraction=shipped.guard_params["step_fraction"])
+                step_fraction=shipped.guard_params["step_fraction"],
+                noise_multiple=shipped.guard_params["noise_multiple"])
 
-        envelope = make_decider().detector.envelope
-        inside = sum(envelope.contains(*quiet_state(first_window(t))) for t in traces
-                     if first_window(t).shape[0] >= 3)
-        summary = score_traces(make_decider, traces).summary()
+        decider, total, inside = make_decider(), EventScore(), 0
+        for trace in traces:
+            total += score_trace(run_decider(decider, trace), trace)
+            inside += decider.detector.judging == "members"
+        summary = total.summary()
         summary.update(judged_by_task_pair=int(inside), threshold=round(general.threshold, 3))
         results["domains"][held_out] = summary
         print(f"{held_out:15} {cell(summary)}  (the task pair judged {inside} of "

@@ -115,6 +115,33 @@ def test_guard_decision_scores_a_force_step():
     assert score.false_quiet == 1 and not score.events
 
 
+def test_a_noise_multiple_keeps_the_checks_above_a_low_grips_noise():
+    # a 0.3 N grip read with 0.03 N of noise: 22 % of it (0.066 N) is what the noise does
+    # from one sample to the next; a breakaway of half the grip stands out of it either way
+    rng = np.random.default_rng(1)
+    readings = 0.3 + 0.03 * rng.standard_normal(400)
+    readings[300:] -= 0.15
+
+    def declarations(**checks):
+        decision = GuardDecision(_Never(), VoteAggregator(), step_fraction=0.22, **checks)
+        decision.reset()
+        return [k for k, r in enumerate(readings) if decision.update(float(r))], decision
+
+    plain, _ = declarations()
+    aware, decision = declarations(noise_multiple=6.0)
+    assert len([k for k in plain if k < 300]) > 20  # the noise alone, 20 per 300 samples
+    # the noise from 20 readings is a rough estimate (here 0.023 N), so one stray step stays
+    assert len([k for k in aware if k < 300]) <= 1 and 300 in aware
+    assert decision.noise_n == pytest.approx(0.03, rel=0.35)
+    decision.reset()
+    assert decision.noise_n is None
+    for reading in readings[:20]:  # readings from before the guard started count too
+        decision.observe(float(reading))
+    assert decision.noise_n is not None and not decision.update(float(readings[20]))
+    with pytest.raises(ValueError, match="noise_multiple"):
+        GuardDecision(_Never(), VoteAggregator(), noise_multiple=-1.0)
+
+
 class _Never:
     threshold = 0.5
 

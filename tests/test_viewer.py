@@ -397,3 +397,44 @@ def test_the_next_tick_button_steps_a_run(page, registry):
         page.wait_for_function("document.getElementById('outcome').textContent"
                                ".startsWith('outcome:')", timeout=20_000)
     assert page.errors == []
+
+
+@pytest.fixture
+def broken_log(run_log, tmp_path) -> Path:
+    """The run log torn after its 12th line, as a crash in mid-write leaves one."""
+    lines = run_log.read_text().splitlines(keepends=True)
+    path = tmp_path / "broken.jsonl"
+    path.write_text("".join(lines[:12]) + lines[12][: len(lines[12]) // 2] + "\n")
+    return path
+
+
+def test_a_broken_log_keeps_the_ticks_before_the_break(broken_log, monkeypatch, capsys):
+    from bt_assembly.cli.main import main
+
+    run = load_run(broken_log)
+    assert len(run["ticks"]) == 11 and run["end"] is None
+    assert run["problem"].startswith(f"{broken_log}:13: not a JSON line")
+    monkeypatch.setattr(ViewerServer, "serve", lambda self: None)
+    assert main(["view", str(broken_log)]) == 0
+    err = capsys.readouterr().err
+    assert f"{broken_log}:13: not a JSON line" in err and "shows the 11 ticks before it" in err
+
+
+def test_a_campaign_folder_is_viewed_from_the_command_line(campaign_folder, monkeypatch,
+                                                           capsys):
+    from bt_assembly.cli.main import main
+
+    monkeypatch.setattr(ViewerServer, "serve", lambda self: None)
+    assert main(["view", str(campaign_folder)]) == 0
+    assert capsys.readouterr().out.startswith("bt-assembly viewer: http://127.0.0.1:")
+
+
+def test_the_page_says_where_a_broken_log_breaks(page, broken_log):
+    with ViewerServer(broken_log) as server:
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        shown = page.locator("#outcome").inner_text()
+        assert shown.startswith(f"broken log: {broken_log}:13: not a JSON line")
+        assert shown.endswith("showing the 11 ticks before it")
+        assert node(page, "slip_guard").count() == 1
+    assert page.errors == []

@@ -57,7 +57,9 @@ subtrees:
         - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}
         # the guard's first window is filled with the last second of the settled grasp
         # before the push, so a slip early in the push is judged on a full window
-        - slip_guard: {history_s: 1.0}
+        # its force-step and lost-grasp checks also need a change of 6 times the grasp's
+        # reading noise (on a low grip, 22 % of the grip is what the noise does)
+        - slip_guard: {history_s: 1.0, noise_multiple: 6.0}
 
   recover:
     sequence:

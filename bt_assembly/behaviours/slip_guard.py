@@ -87,6 +87,11 @@ class SlipGuard(Behaviour):
             one fed is a slip (0: never). The default, 0.22, lies above every step of 494
             recorded gentle pushes before their first slip (largest 0.20 of the grip) and
             below the breakaways of the fast slips a tug causes.
+        noise_multiple: the lost-grasp and force-step checks also need a change beyond this
+            multiple of the grasp's reading noise, measured on its first window (0, the
+            default: the fractions alone; :mod:`bt_assembly.slip.decision`).
+            ``trees/assembly.yaml`` sets 6: on a low grip or a noisy cell, 22 % of the grip
+            is what the noise does from one sample to the next.
         history_s: how much of the stream before the guard started (since the grasp settled)
             fills the detector's first window, in s (0, the default: start with an empty
             window).
@@ -113,6 +118,9 @@ class SlipGuard(Behaviour):
         Param("step_fraction", "float", "A change between consecutive readings beyond this "
               "share of the first one fed is a slip (0: never).", default=0.22, minimum=0.0,
               maximum=10.0),
+        Param("noise_multiple", "float", "The lost-grasp and force-step checks also need a "
+              "change beyond this multiple of the grasp's reading noise (0: the fractions "
+              "alone).", default=0.0, minimum=0.0, maximum=1000.0),
         Param("history_s", "float", "Seconds of the stream before the guard started (since "
               "the grasp settled) that fill the first window (0: none).", default=0.0,
               minimum=0.0, maximum=10.0),
@@ -150,7 +158,8 @@ class SlipGuard(Behaviour):
                       or self.context.default_service("slip_aggregator"))
         self._decision = GuardDecision(self._detector, aggregator,
                                        lost_fraction=self.param("lost_fraction"),
-                                       step_fraction=self.param("step_fraction"))
+                                       step_fraction=self.param("step_fraction"),
+                                       noise_multiple=self.param("noise_multiple"))
         size = getattr(self._detector, "window_size", None)
         self._fill = size if isinstance(size, int) and 1 <= size <= MAX_WINDOW_SIZE \
             else MAX_WINDOW_SIZE
@@ -259,6 +268,7 @@ class SlipGuard(Behaviour):
         limit = self.param("max_force_n")
         for stamp, reading in history(max(settled_at, t_s - span)):
             if stamp < t_s and math.isfinite(reading) and abs(reading) <= limit:
+                self._decision.observe(float(reading))
                 probability, problem = self._feed(float(reading))
                 if problem is not None:
                     self._history_problem = (problem, probability)

@@ -42,7 +42,11 @@ def cmd_view(args: argparse.Namespace) -> int:
     except OSError as error:
         raise UsageError(f"view: cannot serve on 127.0.0.1:{args.port}: {error.strerror}") \
             from None
-    if server.run["end"] is None:
+    run = server.run  # None for a campaign's folder
+    if run is not None and run["problem"] is not None:
+        print(f"{run['problem']} (the page shows the {len(run['ticks'])} ticks before it)",
+              file=sys.stderr)
+    elif run is not None and run["end"] is None:
         print(f"{args.log}: no end record: the run was cut off (the page shows what it "
               f"holds)", file=sys.stderr)
     print(f"bt-assembly viewer: {server.url} (Ctrl-C to stop)", flush=True)

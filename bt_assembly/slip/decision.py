@@ -17,6 +17,15 @@ Per sample, in this order (the first that holds declares slip):
    ``INPUT`` is ``probability``) makes the aggregator declare slip.
 
 A fraction of 0 switches its check off (the paper's guard has neither).
+
+The fractions scale with the grip, not with the load cell's noise: on a 0.3 N grip read with
+0.03 N of noise, 22 % of the grip is what the noise does from one sample to the next. With a
+``noise_multiple`` the checks also need the change (the step, or the fall under the first
+reading) to exceed that multiple of the grasp's reading noise, measured on its first
+:data:`~bt_assembly.slip.windows.WINDOW` readings (:func:`~bt_assembly.slip.envelope.
+quiet_state`; the fractions alone before). A change of 6 times the noise of one reading is
+4.2 standard deviations of the difference of two: a quiet grasp with Gaussian noise makes
+one about every half hour at 20 Hz.
 """
 
 from __future__ import annotations
@@ -25,6 +34,8 @@ import math
 from typing import Any
 
 from ..protocols import PROBABILITY, aggregator_input, slip_flag
+from .envelope import quiet_state
+from .windows import WINDOW
 
 #: Why :class:`GuardDecision` declared slip (:attr:`GuardDecision.cause`).
 CAUSES = ("grasp_lost", "force_step", "detector")
@@ -40,9 +51,13 @@ class GuardDecision:
             never).
         step_fraction: a change between consecutive readings beyond this share of the first
             one fed is a slip (0: never).
+        noise_multiple: the checks also need a change beyond this multiple of the grasp's
+            reading noise (0: the fractions alone).
 
     Attributes:
         reference_n: the first reading fed since :meth:`reset` (None before it).
+        noise_n: the grasp's reading noise, once its first window is seen (None before; always
+            None without a ``noise_multiple``).
         probability: the detector's latest output (NaN while its window fills, or when a
             direct check declared before the detector was fed).
         flag: whether that output is flagged.
@@ -50,14 +65,18 @@ class GuardDecision:
     """
 
     def __init__(self, detector: Any, aggregator: Any, *, lost_fraction: float = 0.0,
-                 step_fraction: float = 0.0):
-        for name, value in (("lost_fraction", lost_fraction), ("step_fraction", step_fraction)):
+                 step_fraction: float = 0.0, noise_multiple: float = 0.0):
+        for name, value in (("lost_fraction", lost_fraction), ("step_fraction", step_fraction),
+                            ("noise_multiple", noise_multiple)):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         self.detector = detector
         self.aggregator = aggregator
         self.lost_fraction = float(lost_fraction)
         self.step_fraction = float(step_fraction)
+        self.noise_multiple = float(noise_multiple)
+        self.noise_n: float | None = None
+        self._quiet: list[float] = []
         self._feeds_probability = aggregator_input(aggregator) == PROBABILITY
         self.reference_n: float | None = None
         self.previous_n: float | None = None
@@ -71,9 +90,21 @@ class GuardDecision:
         self.aggregator.reset()
         self.reference_n = None
         self.previous_n = None
+        self.noise_n = None
+        self._quiet = []
         self.probability = math.nan
         self.flag = False
         self.cause = None
+
+    def observe(self, force_n: float) -> None:
+        """Count a reading of the settled grasp towards its noise (:attr:`noise_n`) without
+        checking it: what the guard fills its first window with from before it started.
+        :meth:`check_force` counts every reading it checks the same way."""
+        if self.noise_multiple > 0 and self.noise_n is None:
+            self._quiet.append(float(force_n))
+            if len(self._quiet) >= WINDOW:
+                self.noise_n = quiet_state(self._quiet)[1]
+                self._quiet = []
 
     def check_force(self, force_n: float) -> str | None:
         """The direct checks on one reading: ``grasp_lost``, ``force_step`` or None.
@@ -81,11 +112,14 @@ class GuardDecision:
         The first reading since :meth:`reset` becomes :attr:`reference_n`."""
         if self.reference_n is None:
             self.reference_n = force_n
-        if force_n < self.lost_fraction * self.reference_n:
+        self.observe(force_n)
+        floor = self.noise_multiple * (self.noise_n or 0.0)
+        if force_n < self.lost_fraction * self.reference_n \
+                and self.reference_n - force_n > floor:
             return "grasp_lost"
         previous, self.previous_n = self.previous_n, force_n
         step = self.step_fraction * self.reference_n
-        if step > 0 and previous is not None and abs(force_n - previous) > step:
+        if step > 0 and previous is not None and abs(force_n - previous) > max(step, floor):
             return "force_step"
         return None
 

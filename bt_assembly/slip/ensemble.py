@@ -67,8 +67,8 @@ class EnsembleDetector(StreamingSlipDetector):
     """Slip probability as the mean (or the max) of its members' probabilities.
 
     Streaming: every sample goes to every member (of the group judging the grasp); the
-    probability is NaN until each has a full window. A window is flagged at ``threshold``, as for any detector, and the tree's
-    aggregator decides on the flags.
+    probability is NaN until each has a full window. A window is flagged at ``threshold``, as
+    for any detector, and the tree's aggregator decides on the flags.
 
     With an ``envelope``, the first :attr:`window_size` samples after a reset go to both
     groups, and their quiet state (:func:`~bt_assembly.slip.envelope.quiet_state`) picks the

@@ -78,7 +78,8 @@ def tree_guard(path: str | Path) -> TreeGuard:
     def make_decider() -> GuardDecision:
         return GuardDecision(instantiate_plugin(registry, choice), make_aggregator(),
                              lost_fraction=params["lost_fraction"],
-                             step_fraction=params["step_fraction"])
+                             step_fraction=params["step_fraction"],
+                             noise_multiple=params["noise_multiple"])
 
     shown = make_aggregator()
     return TreeGuard(

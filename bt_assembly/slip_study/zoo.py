@@ -128,7 +128,8 @@ def first_window(trace: SlipTrace, window: int = WINDOW) -> np.ndarray:
 
 def traces_envelope(traces: Sequence[SlipTrace]) -> GraspEnvelope:
     """The envelope (:func:`~bt_assembly.slip.envelope.measure_envelope`) of the grasps of
-    ``traces``, from each one's first window (``bt-assembly slip envelope``).
+    ``traces``, each read on the window its guard calibrates on (:func:`first_window`;
+    ``bt-assembly slip envelope``).
 
     Raises:
         UsageError: no trace has a full first window.

@@ -12,10 +12,11 @@ system, so there is nothing to traverse):
   bound of :data:`MAX_FRAME_BYTES`;
 - ``/api/run``: the run log given on the command line, read once with the run-log reader's
   bounds (:func:`bt_assembly.runlog.numbered_records`), as ``{"header", "ticks", "end",
-  "file"}``; for a live run (:class:`LiveRun`, ``run --view``) the records so far, and with
-  ``?since=K`` only the ticks from the K-th on (the page polls it and follows the newest);
-  for a campaign's folder its episodes (``{"campaign"}``), and with ``?episode=SEED`` that
-  episode's run log (``logs/seed_SEED.jsonl``, the name built from the digits alone);
+  "problem", "file"}`` (``problem``: where a broken log breaks off, :func:`load_run`); for a
+  live run (:class:`LiveRun`, ``run --view``) the records so far, and with ``?since=K`` only
+  the ticks from the K-th on (the page polls it and follows the newest); for a campaign's
+  folder its episodes (``{"campaign"}``), and with ``?episode=SEED`` that episode's run log
+  (``logs/seed_SEED.jsonl``, the name built from the digits alone);
 - ``POST /api/next?token=T``: with ``run --view --step``, the next tick (the one request that
   changes anything, so it carries the run's token).
 
@@ -41,7 +42,7 @@ from typing import Any
 from ..campaign import SUMMARY_FILE, episode_log
 from ..campaign_records import EPISODES_FILE
 from ..errors import UsageError
-from ..files import MAX_CAMPAIGN_RECORDS_BYTES, read_bounded
+from ..files import MAX_CAMPAIGN_RECORDS_BYTES, FileRefused, read_bounded
 from ..runlog import FRAME_PATTERN, frames_folder, numbered_records
 
 #: The largest camera frame served (a 640 x 480 PNG is under 1 MB).
@@ -65,15 +66,32 @@ def recorded_frames(log: str | Path) -> dict[str, Path]:
 
 
 def load_run(path: str | Path) -> dict[str, Any]:
-    """A run log as the page reads it: the header, the tick records in order, the end record.
+    """A run log as the page reads it: the header, the tick records in order, the end record,
+    and ``problem``: None, or why the log breaks off after its header (a torn or corrupt line,
+    the reader's one-line message naming the file and line), the records before it kept, so
+    that the page shows what a crashed run wrote.
 
     Raises:
-        UsageError: what the run-log reader raises for a file that is not a run log.
+        UsageError: what the run-log reader raises for a file that is not a run log (no
+            header first), cannot be read or is too large.
     """
     header: dict[str, Any] = {}
     ticks: list[dict[str, Any]] = []
     end: dict[str, Any] | None = None
-    for _, record in numbered_records(path):
+    problem: str | None = None
+    records = numbered_records(path)
+    while True:
+        try:
+            _, record = next(records)
+        except StopIteration:
+            break
+        except FileRefused:
+            raise
+        except UsageError as error:
+            if not header:
+                raise
+            problem = str(error)
+            break
         kind = record.get("type")
         if kind == "header":
             header = record
@@ -86,7 +104,7 @@ def load_run(path: str | Path) -> dict[str, Any]:
         tick, camera = FRAME_PATTERN.match(name).groups()
         frames.setdefault(int(tick), {})[camera] = name
     return {"file": str(path), "header": header, "ticks": ticks, "end": end,
-            "frames": [[tick, frames[tick]] for tick in sorted(frames)]}
+            "problem": problem, "frames": [[tick, frames[tick]] for tick in sorted(frames)]}
 
 
 def load_campaign(folder: str | Path) -> dict[str, Any]:
@@ -150,7 +168,8 @@ def _payload(fields: dict[str, Any], ticks: list[str]) -> bytes:
 
 def run_payload(run: dict[str, Any]) -> bytes:
     """The ``/api/run`` body: :func:`load_run`'s result as strict JSON, record by record."""
-    return _payload({key: run.get(key, []) for key in ("file", "header", "frames", "end")},
+    return _payload({key: run.get(key, []) for key in ("file", "header", "frames", "end",
+                                                        "problem")},
                     [_dumps(record) for record in run["ticks"]])
 
 

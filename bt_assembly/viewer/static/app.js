@@ -88,7 +88,9 @@ class Viewer {
   build() {
     const header = this.run.header;
     $("title").textContent = `${(header.tree && header.tree.name) || "run"} (seed ${header.seed})`;
-    $("outcome").textContent = this.run.end ? `outcome: ${this.run.end.outcome}`
+    $("outcome").textContent = this.run.problem
+      ? `broken log: ${this.run.problem}; showing the ${this.ticks.length} ticks before it`
+      : this.run.end ? `outcome: ${this.run.end.outcome}`
       : "no end record: the run was cut off; showing the ticks it holds";
     const slider = $("tick");
     slider.max = Math.max(0, this.ticks.length - 1);
