@@ -438,3 +438,29 @@ def test_the_page_says_where_a_broken_log_breaks(page, broken_log):
         assert shown.endswith("showing the 11 ticks before it")
         assert node(page, "slip_guard").count() == 1
     assert page.errors == []
+
+
+def test_the_plot_shows_force_slip_and_motion_with_one_cursor(page, run_log, tmp_path):
+    # the test cell reports its force only; give each tick the TCP and heavy-object telemetry
+    # the assembly world reports, moving 1 cm and 1 mm a tick
+    records = [json.loads(line) for line in run_log.read_text().splitlines()]
+    for record in records:
+        if record.get("type") == "tick":
+            record["world"].update(tcp_m=[0.4, 0.01 * record["tick"], 0.2],
+                                   heavy_displacement_m=0.001 * record["tick"])
+    moving = tmp_path / "moving.jsonl"
+    moving.write_text("".join(json.dumps(r) + "\n" for r in records))
+    ticks = sum(r.get("type") == "tick" for r in records)
+    with ViewerServer(moving) as server:
+        page.goto(server.url)
+        page.wait_for_selector("body[data-ready=true]", timeout=20_000)
+        panels = page.locator("#plot .panel").evaluate_all("gs => gs.map(g => g.dataset.panel)")
+        assert panels == ["force", "slip", "motion"]
+        for line in ("force", "tcp", "heavy"):
+            assert page.locator(f"#{line}").get_attribute("data-points") == str(ticks)
+        assert int(page.locator("#slip_probability").get_attribute("data-points")) > 2
+        assert page.locator("#slip_declared").count() == 1
+        label = page.locator('#plot [data-panel="motion"] text').text_content()
+        assert label.startswith("travel of the TCP, of the heavy object: 0.00-")
+        assert page.locator("#cursor").get_attribute("y2") == "270"
+    assert page.errors == []

@@ -34,7 +34,8 @@ class Viewer {
   }
 
   index() {
-    this.status = {}; this.feedback = {}; this.board = {}; this.events = []; this.force = [];
+    this.status = {}; this.feedback = {}; this.board = {}; this.events = [];
+    this.force = []; this.tcp = []; this.heavy = [];
     for (const node of this.skeleton) { this.status[node.path] = []; this.feedback[node.path] = []; }
     for (const key of Object.keys(this.initialBoard)) this.board[key] = [];
     const walk = (spec) => {
@@ -64,8 +65,11 @@ class Viewer {
         this.events.push({tick: i, time_s: record.time_s, kind: event.kind, node: event.node,
                           message: event.message});
       }
-      if (record.world && typeof record.world.load_cell_n === "number") {
-        this.force.push([record.time_s + this.period, record.world.load_cell_n]);
+      const world = record.world || {}, t = record.time_s + this.period;
+      if (typeof world.load_cell_n === "number") this.force.push([t, world.load_cell_n]);
+      if (Array.isArray(world.tcp_m) && world.tcp_m.length === 3) this.tcp.push([t, world.tcp_m]);
+      if (typeof world.heavy_displacement_m === "number") {
+        this.heavy.push([t, world.heavy_displacement_m]);
       }
     });
   }
@@ -220,29 +224,92 @@ class Viewer {
     });
   }
 
+  // The paper's Fig. 9 over the run, one panel per quantity the log holds, a shared time
+  // axis and one cursor: the load cell's force; the detector's slip probability with its flag
+  // and the declaration (blackboard keys, as steps); how far the TCP and the heavy object have
+  // moved since the start (m).
   buildPlot() {
     const svg = $("plot");
     const ns = "http://www.w3.org/2000/svg";
     svg.textContent = "";
     const end = (this.ticks.length + 1) * this.period;
-    const values = this.force.map((p) => p[1]);
-    const low = Math.min(0, ...values), high = Math.max(1, ...values);
     this.x = (t) => (600 * t) / end;
-    const y = (f) => 170 - (160 * (f - low)) / (high - low);
-    const line = document.createElementNS(ns, "polyline");
-    line.setAttribute("points", this.force.map(([t, f]) => `${this.x(t)},${y(f)}`).join(" "));
-    line.setAttribute("fill", "none");
-    line.setAttribute("stroke", "#1f77b4");
-    line.setAttribute("id", "force");
+    const time = (i) => this.ticks[i].time_s + this.period;
+    const steps = (key) => {  // a blackboard key's changes as a step line, numbers and bools
+      const points = [];
+      for (const [i, value] of this.board[key] || []) {
+        if (typeof value !== "number" && typeof value !== "boolean") continue;
+        if (points.length) points.push([time(i), points[points.length - 1][1]]);
+        points.push([time(i), Number(value)]);
+      }
+      if (points.length) points.push([end, points[points.length - 1][1]]);
+      return points;
+    };
+    const start = this.tcp.length ? this.tcp[0][1] : [0, 0, 0];
+    const travel = this.tcp.map(([t, p]) => [t, Math.hypot(p[0] - start[0], p[1] - start[1],
+                                                           p[2] - start[2])]);
+    const panels = [
+      {name: "force", title: "load cell", unit: "N",
+       lines: [["force", this.force, "#1f77b4"]]},
+      {name: "slip", title: "slip probability, flag, declared", unit: "", range: [0, 1],
+       lines: [["slip_probability", steps("slip_probability"), "#ff7f0e"],
+               ["slip_flag", steps("slip_flag"), "#7f7f7f"],
+               ["slip_declared", steps("slip_declared"), "#d62728"]]},
+      {name: "motion", title: "travel of the TCP, of the heavy object", unit: "m",
+       lines: [["tcp", travel, "#2ca02c"], ["heavy", this.heavy, "#9467bd"]]},
+    ].filter((panel) => panel.lines.some(([, points]) => points.length));
+    const H = 90;
+    svg.setAttribute("viewBox", `0 0 600 ${H * Math.max(1, panels.length)}`);
+    svg.style.height = `${H * Math.max(1, panels.length)}px`;
+    panels.forEach((panel, index) => {
+      const group = document.createElementNS(ns, "g");
+      group.setAttribute("class", "panel");
+      group.dataset.panel = panel.name;
+      let low = panel.range ? panel.range[0] : Infinity;
+      let high = panel.range ? panel.range[1] : -Infinity;
+      for (const [, points] of panel.lines) {
+        for (const [, v] of points) { if (v < low) low = v; if (v > high) high = v; }
+      }
+      if (!(high > low)) high = low + 1;
+      const top = index * H;
+      const y = (v) => top + H - 6 - ((H - 24) * (v - low)) / (high - low);
+      for (const [name, points, colour] of panel.lines) {
+        if (!points.length) continue;
+        const line = document.createElementNS(ns, "polyline");
+        line.setAttribute("points", points.map(([t, v]) => `${this.x(t)},${y(v)}`).join(" "));
+        line.setAttribute("fill", "none");
+        line.setAttribute("stroke", colour);
+        line.setAttribute("id", name);
+        line.dataset.points = points.length;
+        group.append(line);
+      }
+      const label = document.createElementNS(ns, "text");
+      label.setAttribute("x", "4"); label.setAttribute("y", String(top + 13));
+      label.setAttribute("font-size", "12");
+      const unit = panel.unit ? ` ${panel.unit}` : "";
+      label.textContent = `${panel.title}: ${low.toFixed(2)}-${high.toFixed(2)}${unit}`;
+      if (index) {
+        const rule = document.createElementNS(ns, "line");
+        rule.setAttribute("x1", "0"); rule.setAttribute("x2", "600");
+        rule.setAttribute("y1", String(top)); rule.setAttribute("y2", String(top));
+        rule.setAttribute("stroke", "#ddd");
+        group.append(rule);
+      }
+      group.append(label);
+      svg.append(group);
+    });
+    if (!panels.length) {
+      const label = document.createElementNS(ns, "text");
+      label.setAttribute("x", "4"); label.setAttribute("y", "14");
+      label.setAttribute("font-size", "12");
+      label.textContent = "no load-cell or motion telemetry in this log";
+      svg.append(label);
+    }
     const cursor = document.createElementNS(ns, "line");
     cursor.setAttribute("id", "cursor");
-    cursor.setAttribute("y1", "0"); cursor.setAttribute("y2", "180");
+    cursor.setAttribute("y1", "0"); cursor.setAttribute("y2", String(H * Math.max(1, panels.length)));
     cursor.setAttribute("stroke", "#d62728");
-    const label = document.createElementNS(ns, "text");
-    label.setAttribute("x", "4"); label.setAttribute("y", "14"); label.setAttribute("font-size", "12");
-    label.textContent = this.force.length ? `load cell, ${low.toFixed(1)}-${high.toFixed(1)} N`
-                                          : "no load-cell telemetry in this log";
-    svg.append(line, cursor, label);
+    svg.append(cursor);
   }
 
   show(tick) {
