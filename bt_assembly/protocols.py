@@ -90,6 +90,9 @@ class SlipAggregator(Protocol):
     Attributes:
         INPUT: what :meth:`update` is fed: :data:`FLAG` (the detector's flag, a bool; the
             default for an aggregator that declares none) or :data:`PROBABILITY`.
+        evidence: optional, how far the aggregator is toward a declaration (0 after a reset,
+            1 and above when it declares): the slip guard writes it to ``slip_evidence`` for
+            logs and the viewer.
     """
 
     INPUT: ClassVar[str]

@@ -29,6 +29,9 @@ def test_vote_triggers_on_the_seventh_flag_in_a_row():
     assert (vote.window, vote.threshold) == (10, 7)
     out = [vote.update(True) for _ in range(8)]
     assert out == [False] * 6 + [True, True]
+    assert vote.evidence == pytest.approx(8 / 7)  # its progress: 1 and above declares
+    vote.reset()
+    assert vote.evidence == 0.0
 
 
 def test_vote_counts_the_last_ten_and_is_not_latched():
@@ -72,7 +75,7 @@ def test_declarations_and_registry():
 def test_cusum_hand_computed():
     cusum = CusumAggregator(drift=0.5, threshold=2.0)
     assert [cusum.update(1.0) for _ in range(4)] == [False, False, False, True]
-    assert cusum.statistic == 2.0
+    assert cusum.statistic == 2.0 and cusum.evidence == 1.0
     assert cusum.update(1.0) is True and cusum.statistic == 2.0  # capped
     assert cusum.update(0.4) is False and cusum.statistic == pytest.approx(1.9)
     assert cusum.update(math.nan) is False and cusum.statistic == pytest.approx(1.9)

@@ -142,6 +142,15 @@ def test_a_noise_multiple_keeps_the_checks_above_a_low_grips_noise():
         GuardDecision(_Never(), VoteAggregator(), noise_multiple=-1.0)
 
 
+def test_the_decision_reports_its_aggregators_evidence():
+    decision = GuardDecision(_Never(), VoteAggregator(window=10, threshold=4))
+    decision.reset()
+    assert decision.evidence == 0.0
+    decision.aggregate(1.0)  # one flag of the four the vote needs
+    assert decision.evidence == pytest.approx(0.25)
+    assert math.isnan(GuardDecision(_Never(), object()).evidence)  # an aggregator without
+
+
 class _Never:
     threshold = 0.5
 

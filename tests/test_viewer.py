@@ -460,6 +460,7 @@ def test_the_plot_shows_force_slip_and_motion_with_one_cursor(page, run_log, tmp
             assert page.locator(f"#{line}").get_attribute("data-points") == str(ticks)
         assert int(page.locator("#slip_probability").get_attribute("data-points")) > 2
         assert page.locator("#slip_declared").count() == 1
+        assert int(page.locator("#slip_evidence").get_attribute("data-points")) > 2
         label = page.locator('#plot [data-panel="motion"] text').text_content()
         assert label.startswith("travel of the TCP, of the heavy object: 0.00-")
         assert page.locator("#cursor").get_attribute("y2") == "270"

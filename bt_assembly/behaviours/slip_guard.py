@@ -99,6 +99,8 @@ class SlipGuard(Behaviour):
     Blackboard:
         reads ``grasp_settled`` and, when present, ``grasp_settled_at_s``; writes
         ``slip_probability`` (NaN until a full window), ``slip_flag``, ``slip_declared``,
+        ``slip_evidence`` (the aggregator's progress toward a declaration, 1 at it: the vote's
+        set flags over its threshold, the CUSUM's statistic over its threshold),
         ``slip_guard_active``, ``sensor_fault`` (the reason of a sensor fault, empty while
         the stream is valid) and ``detector_fault`` (the reason of a detector fault, empty
         while its output is valid).
@@ -130,6 +132,8 @@ class SlipGuard(Behaviour):
         Key("slip_probability", "The detector's latest slip probability (NaN: no full window)."),
         Key("slip_flag", "Whether the latest probability reached the detector's threshold."),
         Key("slip_declared", "Whether the aggregator declared slip."),
+        Key("slip_evidence", "The aggregator's progress toward a declaration (1: declared; "
+            "NaN for an aggregator that reports none)."),
         Key("slip_guard_active", "Whether the guard is feeding samples to the detector."),
         Key("sensor_fault", "Why the load-cell stream was found invalid; empty while valid."),
         Key("detector_fault", "Why the slip detector's output was found invalid; empty while "
@@ -284,6 +288,7 @@ class SlipGuard(Behaviour):
         self.blackboard.set("slip_probability", probability)
         self.blackboard.set("slip_flag", flag)
         self.blackboard.set("slip_declared", declared)
+        self.blackboard.set("slip_evidence", round(self._decision.evidence, 4))
         self.blackboard.set("slip_guard_active", active)
 
     def update(self) -> Status:

@@ -104,6 +104,12 @@ class VoteAggregator:
         self._next = 0
         self._count = 0
 
+    @property
+    def evidence(self) -> float:
+        """How far the vote is toward a declaration: the set flags over ``threshold`` (1 and
+        above: declared)."""
+        return self._count / self.threshold
+
     def __repr__(self) -> str:
         return f"VoteAggregator(window={self.window}, threshold={self.threshold})"
 
@@ -164,6 +170,12 @@ class CusumAggregator:
     def reset(self) -> None:
         """Set the accumulated evidence to 0."""
         self.statistic = 0.0
+
+    @property
+    def evidence(self) -> float:
+        """How far the CUSUM is toward a declaration: the statistic over ``threshold`` (1:
+        declared)."""
+        return self.statistic / self.threshold
 
     def __repr__(self) -> str:
         return f"CusumAggregator(drift={self.drift}, threshold={self.threshold})"

@@ -96,6 +96,16 @@ class GuardDecision:
         self.flag = False
         self.cause = None
 
+    @property
+    def evidence(self) -> float:
+        """The aggregator's progress toward a declaration (its ``evidence``; NaN for one that
+        reports none)."""
+        value = getattr(self.aggregator, "evidence", math.nan)
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            return math.nan
+
     def observe(self, force_n: float) -> None:
         """Count a reading of the settled grasp towards its noise (:attr:`noise_n`) without
         checking it: what the guard fills its first window with from before it started.

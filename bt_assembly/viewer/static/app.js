@@ -225,9 +225,9 @@ class Viewer {
   }
 
   // The paper's Fig. 9 over the run, one panel per quantity the log holds, a shared time
-  // axis and one cursor: the load cell's force; the detector's slip probability with its flag
-  // and the declaration (blackboard keys, as steps); how far the TCP and the heavy object have
-  // moved since the start (m).
+  // axis and one cursor: the load cell's force; the detector's slip probability with its
+  // flag, the aggregator's evidence (1: it declares) and the declaration (blackboard keys, as
+  // steps); how far the TCP and the heavy object have moved since the start (m).
   buildPlot() {
     const svg = $("plot");
     const ns = "http://www.w3.org/2000/svg";
@@ -251,9 +251,11 @@ class Viewer {
     const panels = [
       {name: "force", title: "load cell", unit: "N",
        lines: [["force", this.force, "#1f77b4"]]},
-      {name: "slip", title: "slip probability, flag, declared", unit: "", range: [0, 1],
+      {name: "slip", title: "slip probability, flag, the aggregator's evidence, declared",
+       unit: "", range: [0, 1],
        lines: [["slip_probability", steps("slip_probability"), "#ff7f0e"],
                ["slip_flag", steps("slip_flag"), "#7f7f7f"],
+               ["slip_evidence", steps("slip_evidence"), "#8c564b"],
                ["slip_declared", steps("slip_declared"), "#d62728"]]},
       {name: "motion", title: "travel of the TCP, of the heavy object", unit: "m",
        lines: [["tcp", travel, "#2ca02c"], ["heavy", this.heavy, "#9467bd"]]},
