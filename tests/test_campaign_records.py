@@ -354,8 +354,10 @@ def test_shipped_weights_are_resolved_for_the_identity(tmp_path, monkeypatch, re
 def test_the_vision_detectors_default_weights_are_in_the_identity(registry):
     header = Campaign(str(REPO / "trees" / "assembly.yaml"), 0, 1).header(registry)
     names = sorted(Path(p).name for p in header["weights_files"])
-    assert names == ["block_obb.json", "block_obb.pt", "lstm_task.meta.json", "lstm_task.pt",
-                     "lstm_task_gradient.meta.json", "lstm_task_gradient.pt"]
+    # the guard's ensemble: its members and its elsewhere member (the zoo CNN) alike
+    assert names == ["block_obb.json", "block_obb.pt", "cnn_zoo.meta.json", "cnn_zoo.pt",
+                     "lstm_task.meta.json", "lstm_task.pt", "lstm_task_gradient.meta.json",
+                     "lstm_task_gradient.pt"]
 
 
 def test_another_plugin_version_is_another_campaign(tree, tmp_path, monkeypatch, registry):

@@ -738,6 +738,7 @@ WORKERS: dict[tuple[str, ...], list[str]] = {
                            "bt_assembly.slip_study.task_data.generate_task_dataset",
                            "bt_assembly.slip_study.domains.domain_set.generate_domain_set"],
     ("slip", "train"): ["bt_assembly.slip_study.training.train_detector"],
+    ("slip", "envelope"): ["bt_assembly.slip_study.zoo.load_domain"],
     ("slip", "report"): ["bt_assembly.slip_study.report.build_report"],
     ("slip", "transfer"): ["bt_assembly.slip_study.transfer_report.build_transfer_report"],
     ("slip", "train-zoo"): ["bt_assembly.slip_study.zoo_training.train_zoo_detector"],
