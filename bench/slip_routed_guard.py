@@ -26,26 +26,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from bt_assembly.plugins import load_registry
-from bt_assembly.slip.decision import GuardDecision
-from bt_assembly.slip.ensemble import EnsembleDetector
 from bt_assembly.slip_study.events import EventScore, run_decider, score_trace
 from bt_assembly.slip_study.transfer import train_guard
-from bt_assembly.slip_study.transfer_report import CONFIGS, subsample
+from bt_assembly.slip_study.transfer_report import CONFIGS, event_cell, subsample
 from bt_assembly.slip_study.tree_guards import tree_guard
 from bt_assembly.slip_study.zoo import load_zoo
 
 TREE = "trees/assembly.yaml"
-
-
-def cell(summary: dict) -> str:
-    """declared % / within 0.5 s % / median ms / false per minute quiet, disturbed."""
-    def f(key: str, digits: int = 0, scale: float = 1.0) -> str:
-        value = summary[key]
-        return "-" if value is None else f"{value * scale:.{digits}f}"
-
-    return (f"{f('declared_pct')} / {f('within_0_5s_pct')} / {f('median_latency_s', 0, 1e3)}"
-            f" / {f('false_per_min_quiet', 2)}, {f('false_per_min_disturbed', 2)}")
 
 
 def main() -> int:
@@ -63,11 +50,8 @@ def main() -> int:
     if len(zoo) < 2:
         print(f"{args.data}: fewer than two slip domain sets (make slip-data)")
         return 1
-    registry = load_registry()
     shipped = tree_guard(TREE)
-    params = shipped.detector["params"]
     config = replace(CONFIGS["grasp_cnn"], epochs=args.epochs)
-    kind, aggregator = shipped.aggregator["name"], shipped.aggregator["params"]
     results: dict[str, object] = {"tree": TREE, "traces": args.traces,
                                   "windows_per_domain": args.windows, "epochs": args.epochs,
                                   "domains": {}}
@@ -76,26 +60,17 @@ def main() -> int:
         others = {name: t for name, t in zoo.items() if name != held_out}
         general = train_guard(config, others, seed=0, windows_per_domain=args.windows)
 
-        def make_decider(general=general):
-            members = [registry.get("slip_detectors", m["name"]).factory(**m["params"])
-                       for m in params["members"]]
-            detector = EnsembleDetector(members, combine=params["combine"],
-                                        envelope=params["envelope"],
-                                        elsewhere=[general.streaming()],
-                                        elsewhere_threshold=general.threshold)
-            return GuardDecision(detector, registry.get("slip_aggregators", kind).factory(
-                **aggregator), lost_fraction=shipped.guard_params["lost_fraction"],
-                step_fraction=shipped.guard_params["step_fraction"],
-                noise_multiple=shipped.guard_params["noise_multiple"])
-
-        decider, total, inside = make_decider(), EventScore(), 0
+        # the tree's own guard, its elsewhere member swapped for the CNN trained here
+        decider, total, inside = shipped.make_decider(), EventScore(), 0
+        decider.detector.elsewhere = [general.streaming()]
+        decider.detector.elsewhere_threshold = general.threshold
         for trace in traces:
             total += score_trace(run_decider(decider, trace), trace)
             inside += decider.detector.judging == "members"
         summary = total.summary()
         summary.update(judged_by_task_pair=int(inside), threshold=round(general.threshold, 3))
         results["domains"][held_out] = summary
-        print(f"{held_out:15} {cell(summary)}  (the task pair judged {inside} of "
+        print(f"{held_out:15} {event_cell(summary)}  (the task pair judged {inside} of "
               f"{len(traces)} grasps)", flush=True)
     results["wall_s"] = round(time.perf_counter() - started)
     out = Path(__file__).parent / "results" / "slip_routed_guard.json"

@@ -155,6 +155,7 @@ class SlipGuard(Behaviour):
         self._fill = MAX_WINDOW_SIZE
         self._history_problem: tuple[str, float] | None = None
         self._judging_recorded = False
+        self._routes = False
 
     def initialise(self) -> None:
         self._detector = self.context.service("slip_detector")
@@ -164,6 +165,8 @@ class SlipGuard(Behaviour):
                                        lost_fraction=self.param("lost_fraction"),
                                        step_fraction=self.param("step_fraction"),
                                        noise_multiple=self.param("noise_multiple"))
+        # a detector that routes grasps (an ensemble with an envelope) says whom it chose
+        self._routes = getattr(self._detector, "envelope", None) is not None
         size = getattr(self._detector, "window_size", None)
         self._fill = size if isinstance(size, int) and 1 <= size <= MAX_WINDOW_SIZE \
             else MAX_WINDOW_SIZE
@@ -193,7 +196,7 @@ class SlipGuard(Behaviour):
         (None while it can)."""
         probability = float(self._detector.update(force_n))
         self._fed += 1
-        if not self._judging_recorded:
+        if self._routes and not self._judging_recorded:
             self._record_judging()
         if probability != probability:  # NaN: a window filling, until a full one was fed
             if self._fed < self._fill:

@@ -135,12 +135,11 @@ class EnsembleDetector(StreamingSlipDetector):
             raise ValueError(f"combine must be one of {', '.join(COMBINERS)}, got {combine!r}")
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"threshold must be in (0, 1), got {threshold}")
-        if isinstance(envelope, GraspEnvelope):
-            envelope = envelope.as_dict()
         problems = self.check({"envelope": envelope, "elsewhere": elsewhere})
         if problems:
             raise ValueError(problems[0])
-        envelope = GraspEnvelope.from_mapping(envelope) if envelope is not None else None
+        if envelope is not None and not isinstance(envelope, GraspEnvelope):
+            envelope = GraspEnvelope.from_mapping(envelope)
         if elsewhere and elsewhere_threshold is None:
             elsewhere_threshold = float(np.mean([getattr(m, "threshold", 0.5)
                                                  for m in elsewhere]))
@@ -173,7 +172,7 @@ class EnsembleDetector(StreamingSlipDetector):
         if (envelope is None) != (not elsewhere):
             return ["an ensemble's envelope and its elsewhere members come together: the "
                     "members judge the grasps inside it, the elsewhere members the others"]
-        if envelope is not None:
+        if envelope is not None and not isinstance(envelope, GraspEnvelope):
             try:
                 GraspEnvelope.from_mapping(envelope)
             except ValueError as error:
@@ -238,12 +237,16 @@ class EnsembleDetector(StreamingSlipDetector):
         Raises:
             ValueError: a member returned something other than probabilities in [0, 1].
         """
-        windows = np.asarray(windows, dtype=float)
+        return self._routed(np.asarray(windows, dtype=float))[0]
+
+    def _routed(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The combined probabilities of ``windows``, each judged by the group its own quiet
+        state picks, and which windows lie outside the envelope."""
         out = self._predicted(self.members, windows)
         outside = self._outside(windows)
         if outside.any():
             out[outside] = self._predicted(self.elsewhere, windows[outside])
-        return out
+        return out, outside
 
     def _predicted(self, detectors: list[Any], windows: np.ndarray) -> np.ndarray:
         probabilities = np.stack([np.asarray(m.predict_proba(windows), dtype=float)
@@ -281,10 +284,9 @@ class EnsembleDetector(StreamingSlipDetector):
     def predict(self, windows: np.ndarray) -> np.ndarray:
         """0/1 flags: probability at or above the threshold of the group judging each window
         (:meth:`flag`)."""
-        windows = np.asarray(windows, dtype=float)
-        outside = self._outside(windows)
-        thresholds = np.where(outside, self.elsewhere_threshold or 0.5, self.threshold)
-        return self.predict_proba(windows) >= thresholds
+        probabilities, outside = self._routed(np.asarray(windows, dtype=float))
+        return probabilities >= np.where(outside, self.elsewhere_threshold or 0.5,
+                                         self.threshold)
 
     def _outside(self, windows: np.ndarray) -> np.ndarray:
         """Per window, whether its own quiet state lies outside the envelope (never without

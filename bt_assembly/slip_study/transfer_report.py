@@ -196,7 +196,7 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def _cell(summary: dict[str, Any] | None) -> str:
+def event_cell(summary: dict[str, Any] | None) -> str:
     """``declared % / within 0.5 s % / median ms / false per min quiet, disturbed``."""
     if not summary:
         return "-"
@@ -227,14 +227,14 @@ def transfer_markdown(report: dict[str, Any]) -> str:
         lines += [f"## {title}", "", "| configuration | " + " | ".join(domains) + " |",
                   "|---" * (len(domains) + 1) + "|"]
         for name, result in report["configs"].items():
-            cells = [_cell(result["domains"].get(d, {}).get(part)) for d in domains]
+            cells = [event_cell(result["domains"].get(d, {}).get(part)) for d in domains]
             lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
         lines.append("")
     if report["trees"]:
         lines += ["## The shipped trees' guards, as they ship", "",
                   "| tree | " + " | ".join(domains) + " |", "|---" * (len(domains) + 1) + "|"]
         for tree, result in report["trees"].items():
-            lines.append(f"| `{tree}` | " + " | ".join(_cell(result["domains"].get(d))
+            lines.append(f"| `{tree}` | " + " | ".join(event_cell(result["domains"].get(d))
                                                      for d in domains) + " |")
         lines.append("")
     events = ["## Events per domain", "", "| domain | events | visible | invisible "
