@@ -38,7 +38,8 @@
   left_pad_body, right_pad_body; joints joint1..joint7, left_finger, right_finger (jaw openings,
   m), left_pad_slide, right_pad_slide (pad compression, m); actuators act1..act7, gripper;
   tendon gripper_opening; equality finger_coupling; sites flange, tcp, load_cell_site;
-  sensor load_cell (touch, N); camera wrist_cam; colliding geoms gripper_housing,
+  sensors load_cell (touch, N) and left_pad_contacts (contact: found, force);
+  camera wrist_cam; colliding geoms gripper_housing,
   left_finger_plate, right_finger_plate, left_pad, right_pad (the rest are visual shells);
   default classes xarm, xarm_size1..3, xarm_link, xarm_joint_cap, xarm_gripper_col, xarm_pad,
   xarm_jaw, xarm_pad_slide.
@@ -272,5 +273,10 @@
 
   <sensor>
     <touch name="load_cell" site="load_cell_site"/>
+    <!-- The left pad's contact forces, each in its contact frame (normal, then the two
+         tangential components), for the load cell's shear coupling: MuJoCo gathers them in
+         the step instead of a scan of the contact list in Python. Up to 16 contacts; the
+         world scans the list itself when more are found. -->
+    <contact name="left_pad_contacts" geom1="left_pad" num="16" data="found force"/>
   </sensor>
 </mujoco>

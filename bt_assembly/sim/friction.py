@@ -39,7 +39,7 @@ Limits, to keep in mind when reading results:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -132,13 +132,62 @@ class ContactSpeed:
         return float(np.sqrt(np.max(np.sum(tangential * tangential, axis=1))))
 
 
-class BodySlipSpeed:
-    """Tangential slip speed between two bodies at a point on a contact face, from body
-    velocities alone: cheaper than :class:`ContactSpeed` (no scan of the contact list), for a
-    caller that already knows the two are in contact (a held block between the pads).
+class BodySlipSpeeds:
+    """Tangential slip speeds between one body and several faces touching it (the two pads on
+    a held block), from body velocities alone: cheaper than :class:`ContactSpeed` (no scan of
+    the contact list), for a caller that already knows they are in contact.
 
-    The point is the center of ``face_geom``; the face normal is that geom's local axis
-    ``normal_axis``. Always returns a speed (never None): contact is the caller's knowledge.
+    Each face's point is the center of its ``face_geom``; its normal is that geom's local axis
+    ``normal_axis``. The body's velocity is read once per call for all the faces. Always
+    returns speeds (never None): contact is the caller's knowledge.
+
+    Args:
+        model: the compiled model.
+        face_geoms: ids of the geoms whose faces are in contact (the pads).
+        other_body: id of the body on the other side (the block).
+        normal_axis: 0, 1 or 2, the face geoms' local axis normal to their faces.
+    """
+
+    def __init__(self, model: mujoco.MjModel, face_geoms: Sequence[int], other_body: int,
+                 normal_axis: int = 1) -> None:
+        self.faces = [(int(g), int(model.geom_bodyid[g])) for g in face_geoms]
+        self.other_body = int(other_body)
+        self.normal_axis = normal_axis
+        self._vel_face = np.zeros(6)
+        self._vel_other = np.zeros(6)
+
+    def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> list[float]:
+        """The speed at each face, in m/s, in the order of ``face_geoms``."""
+        # plain floats: this runs every physics step, and numpy's per-call overhead on
+        # 3-vectors would cost more than the arithmetic
+        velocity, body = mujoco.mj_objectVelocity, mujoco.mjtObj.mjOBJ_BODY
+        velocity(model, data, body, self.other_body, self._vel_other, 0)
+        ox, oy, oz = data.xpos[self.other_body].tolist()
+        wox, woy, woz, vox, voy, voz = self._vel_other.tolist()
+        axis, speeds = self.normal_axis, []
+        geom_xpos, geom_xmat, xpos = data.geom_xpos, data.geom_xmat, data.xpos
+        for face_geom, face_body in self.faces:
+            velocity(model, data, body, face_body, self._vel_face, 0)
+            px, py, pz = geom_xpos[face_geom].tolist()
+            fx, fy, fz = xpos[face_body].tolist()
+            wfx, wfy, wfz, vfx, vfy, vfz = self._vel_face.tolist()
+            rfx, rfy, rfz = px - fx, py - fy, pz - fz
+            rox, roy, roz = px - ox, py - oy, pz - oz
+            # (v_other + w_other x r_other) - (v_face + w_face x r_face)
+            relx = vox + woy * roz - woz * roy - (vfx + wfy * rfz - wfz * rfy)
+            rely = voy + woz * rox - wox * roz - (vfy + wfz * rfx - wfx * rfz)
+            relz = voz + wox * roy - woy * rox - (vfz + wfx * rfy - wfy * rfx)
+            matrix = geom_xmat[face_geom].tolist()
+            nx, ny, nz = matrix[axis], matrix[3 + axis], matrix[6 + axis]
+            along = relx * nx + rely * ny + relz * nz
+            tx, ty, tz = relx - along * nx, rely - along * ny, relz - along * nz
+            speeds.append(math.sqrt(tx * tx + ty * ty + tz * tz))
+        return speeds
+
+
+class BodySlipSpeed:
+    """:class:`BodySlipSpeeds` of one face: a :data:`SpeedFn` for
+    :class:`StaticKineticFriction`.
 
     Args:
         model: the compiled model.
@@ -149,37 +198,10 @@ class BodySlipSpeed:
 
     def __init__(self, model: mujoco.MjModel, face_geom: int, other_body: int,
                  normal_axis: int = 1) -> None:
-        self.face_geom = int(face_geom)
-        self.face_body = int(model.geom_bodyid[face_geom])
-        self.other_body = int(other_body)
-        self.normal_axis = normal_axis
-        self._vel_face = np.zeros(6)
-        self._vel_other = np.zeros(6)
+        self._speeds = BodySlipSpeeds(model, (face_geom,), other_body, normal_axis)
 
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData) -> float:
-        # plain floats: this runs every physics step, and numpy's per-call overhead on
-        # 3-vectors would cost more than the arithmetic
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, self.face_body,
-                                 self._vel_face, 0)
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, self.other_body,
-                                 self._vel_other, 0)
-        px, py, pz = data.geom_xpos[self.face_geom].tolist()
-        fx, fy, fz = data.xpos[self.face_body].tolist()
-        ox, oy, oz = data.xpos[self.other_body].tolist()
-        wfx, wfy, wfz, vfx, vfy, vfz = self._vel_face.tolist()
-        wox, woy, woz, vox, voy, voz = self._vel_other.tolist()
-        rfx, rfy, rfz = px - fx, py - fy, pz - fz
-        rox, roy, roz = px - ox, py - oy, pz - oz
-        # (v_other + w_other x r_other) - (v_face + w_face x r_face)
-        relx = vox + woy * roz - woz * roy - (vfx + wfy * rfz - wfz * rfy)
-        rely = voy + woz * rox - wox * roz - (vfy + wfz * rfx - wfx * rfz)
-        relz = voz + wox * roy - woy * rox - (vfz + wfx * rfy - wfy * rfx)
-        matrix = data.geom_xmat[self.face_geom].tolist()
-        nx, ny, nz = matrix[self.normal_axis], matrix[3 + self.normal_axis], \
-            matrix[6 + self.normal_axis]
-        along = relx * nx + rely * ny + relz * nz
-        tx, ty, tz = relx - along * nx, rely - along * ny, relz - along * nz
-        return math.sqrt(tx * tx + ty * ty + tz * tz)
+        return self._speeds(model, data)[0]
 
 
 #: Wavelength range of the friction texture's components, in m.
@@ -349,7 +371,11 @@ class StaticKineticFriction:
         Returns:
             True while sliding.
         """
-        speed = self.speed_fn(model, data)
+        return self.advance(model, data, self.speed_fn(model, data))
+
+    def advance(self, model: mujoco.MjModel, data: mujoco.MjData, speed: float | None) -> bool:
+        """:meth:`update` with the speed measured by the caller (m/s, None without contact):
+        for a caller that measures several pairs at once (:class:`BodySlipSpeeds`)."""
         if speed is None:
             self.speed_m_s = float("nan")
             self._absent += 1

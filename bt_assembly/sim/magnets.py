@@ -121,14 +121,13 @@ class MagnetSystem:
             if self.model.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
                 pair = (int(self.model.eq_obj1id[i]), int(self.model.eq_obj2id[i]))
                 self._welds[pair] = i
-        self._site_ids = np.array([c.site_id for c in self._connectors], dtype=int)
-        bodies = np.array([c.body_id for c in self._connectors])
-        self._candidate = bodies[:, None] != bodies[None, :]  # connectors of different blocks
+        self._capture_sq = self.config.capture_distance_m ** 2
         self._cos_capture = math.cos(math.radians(self.config.capture_angle_deg))
         self.latches: list[Latch] = []
         self._calls = 0
         # pairs just pulled apart may not re-latch until they leave the capture distance
         self._separating: set[tuple[str, str]] = set()
+        self._screen_pairs()
 
     def reset(self, data: mujoco.MjData) -> None:
         """Release every latch (a new episode)."""
@@ -136,6 +135,19 @@ class MagnetSystem:
             data.eq_active[weld] = 0
         self.latches.clear()
         self._separating.clear()
+        self._screen_pairs()
+
+    def _screen_pairs(self) -> None:
+        """The connector pairs that could latch now, as (pairs, 2) site ids: both free, of two
+        blocks not latched together. :meth:`update` screens their distances with one gather
+        (a latched pair sits flush, so it would pass the screen on every call after latching).
+        """
+        busy = {c.name for latch in self.latches for c in (latch.first, latch.second)}
+        free = [c for c in self._connectors if c.name not in busy]
+        self._candidate_sites = np.array(
+            [(a.site_id, b.site_id) for i, a in enumerate(free) for b in free[i + 1:]
+             if a.body_id != b.body_id and not self.latched(a.body_id, b.body_id)], dtype=int
+        ).reshape(-1, 2)
 
     def latched(self, first_body: int, second_body: int) -> bool:
         """Whether the two blocks are latched together."""
@@ -149,10 +161,7 @@ class MagnetSystem:
         check_strength = self.latches and self._calls % 5 == 0
         events = self._break_overloaded(data) if check_strength else []
         # one vectorized distance test first: most steps no connector is near another
-        points = data.site_xpos[self._site_ids]
-        gaps = points[:, None, :] - points[None, :, :]
-        near = np.einsum("ijk,ijk->ij", gaps, gaps) <= self.config.capture_distance_m ** 2
-        if not (self._separating or np.any(near & self._candidate)):
+        if not self._separating and not self._any_pair_near(data):
             return events
         busy = {c.name for latch in self.latches for c in (latch.first, latch.second)}
         free = [c for c in self._connectors if c.name not in busy]
@@ -173,6 +182,14 @@ class MagnetSystem:
         return events
 
     # -- latching ----------------------------------------------------------------------
+
+    def _any_pair_near(self, data: mujoco.MjData) -> bool:
+        """Whether two connectors of different blocks are within the capture distance."""
+        if not len(self._candidate_sites):
+            return False
+        points = data.site_xpos[self._candidate_sites]  # (pairs, 2, 3)
+        gaps = points[:, 0] - points[:, 1]
+        return bool(np.einsum("ij,ij->i", gaps, gaps).min() <= self._capture_sq)
 
     def _near(self, data: mujoco.MjData, first: Connector, second: Connector) -> bool:
         offset = data.site_xpos[second.site_id] - data.site_xpos[first.site_id]
@@ -214,6 +231,7 @@ class MagnetSystem:
         self.model.eq_data[weld, 10] = 1.0
         data.eq_active[weld] = 1
         self.latches.append(Latch(first, second, weld, float(data.time)))
+        self._screen_pairs()
         return MagnetEvent(float(data.time), "latched", first.name, second.name)
 
     def _break_overloaded(self, data: mujoco.MjData) -> list[MagnetEvent]:
@@ -235,6 +253,7 @@ class MagnetSystem:
             if reason:
                 data.eq_active[latch.weld_id] = 0
                 self.latches.remove(latch)
+                self._screen_pairs()
                 names = sorted((latch.first.name, latch.second.name),
                                key=[c.name for c in self._connectors].index)
                 self._separating.add((names[0], names[1]))

@@ -53,8 +53,13 @@ class ArmController:
         self.move: Move | None = None
         self._ff = (kinematics.kv + kinematics.damping) / kinematics.kp
         model = kinematics.model
-        self._ctrl_lo = model.actuator_ctrlrange[kinematics.actuator_ids, 0].copy()
-        self._ctrl_hi = model.actuator_ctrlrange[kinematics.actuator_ids, 1].copy()
+        ids = kinematics.actuator_ids
+        self._ctrl_lo = model.actuator_ctrlrange[ids, 0].copy()
+        self._ctrl_hi = model.actuator_ctrlrange[ids, 1].copy()
+        # act1..act7 are usually consecutive: a slice of ctrl is written without fancy indexing
+        consecutive = len(ids) > 0 and (np.diff(ids) == 1).all()
+        self._ctrl_at = slice(int(ids[0]), int(ids[-1]) + 1) if consecutive else ids
+        self._command = np.zeros(len(ids))
         self.reset(data)
 
     def reset(self, data: mujoco.MjData) -> None:
@@ -91,7 +96,13 @@ class ArmController:
             self.q_ref, self.qdot_ref = self.move.advance(t_s)
             if self.move.done:
                 self.qdot_ref = np.zeros(7)
-        ctrl = self.q_ref + self._ff * self.qdot_ref
-        data.ctrl[self.kinematics.actuator_ids] = np.clip(ctrl, self._ctrl_lo, self._ctrl_hi)
+        # runs before every physics step: in place, in a preallocated buffer (the same
+        # arithmetic as ``np.clip(q_ref + ff * qdot_ref, lo, hi)``, bit for bit)
+        command = self._command
+        np.multiply(self._ff, self.qdot_ref, out=command)
+        np.add(self.q_ref, command, out=command)
+        np.maximum(command, self._ctrl_lo, out=command)
+        np.minimum(command, self._ctrl_hi, out=command)
+        data.ctrl[self._ctrl_at] = command
 
 

@@ -53,7 +53,13 @@ from ..protocols import BlockPose, CameraFrame
 from ..resources import scenes_dir
 from ..vocabulary.params import Param
 from .camera import CameraRig
-from .friction import BodySlipSpeed, FrictionTexture, StaticKineticFriction, pair_index
+from .friction import (
+    BodySlipSpeed,
+    BodySlipSpeeds,
+    FrictionTexture,
+    StaticKineticFriction,
+    pair_index,
+)
 from .gripper_device import Gripper
 from .kinematics import HOME_Q, TCP_SITE, ArmKinematics
 from .layout import LayoutConfig, sample_layout
@@ -216,10 +222,19 @@ class AssemblyWorld:
         self._load_cell_pad = self.model.geom(PADS[0]).id
         self._tcp_site = self.model.site(TCP_SITE).id
         self._force6 = np.zeros(6)
+        self._pad_contacts = _pad_contact_sensor(self.model, self._load_cell_pad)
         self._block_geoms = {self.model.geom(f"{b}_block").id: b for b in BLOCKS}
+        # per geom id: whether it is a pad, and which block it is (-1: none), so the contact
+        # list is read with two gathers instead of a scan per pad and block
+        self._is_pad = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_pad[self._pad_geom_ids] = True
+        self._block_of_geom = np.full(self.model.ngeom, -1)
+        for geom, block in self._block_geoms.items():
+            self._block_of_geom[geom] = BLOCKS.index(block)
         self._pad_pairs = {(p, b): pair_index(self.model, p, f"{b}_block")
                            for p in PADS for b in BLOCKS}
         self._friction: dict[tuple[str, str], StaticKineticFriction] = {}
+        self._pad_speeds: dict[str, BodySlipSpeeds] = {}
         self._steps = 0
         self.events: list[MagnetEvent] = []
         self.load_cell_samples: list[tuple[float, float]] = []
@@ -270,6 +285,9 @@ class AssemblyWorld:
                                        self._body[block]),
                 texture=texture, position_fn=self._spot_on(block))
             for (pad, block), pair in self._pad_pairs.items()}
+        # what the step loop measures: both pads' slip speeds on a block in one call
+        self._pad_speeds = {block: BodySlipSpeeds(self.model, self._pad_geom_ids,
+                                                  self._body[block]) for block in BLOCKS}
         self.episode = episode
         self._steps = 0
         self.events = []
@@ -435,9 +453,8 @@ class AssemblyWorld:
     def blocks_between_pads(self) -> set[str]:
         """The blocks touching a pad now."""
         geoms = self.data.contact.geom[: self.data.ncon]
-        touching_pad = np.isin(geoms, self._pad_geom_ids).any(axis=1)
-        return {self._block_geoms[int(g)] for g in geoms[touching_pad].ravel()
-                if int(g) in self._block_geoms}
+        blocks = self._block_of_geom[geoms[self._is_pad[geoms].any(axis=1)]]
+        return {BLOCKS[i] for i in blocks.ravel().tolist() if i >= 0}
 
     def blocks_gripped(self) -> set[str]:
         """The blocks touching both pads now (held between the jaws)."""
@@ -466,32 +483,51 @@ class AssemblyWorld:
         mujoco.mj_setConst(model, self.data)
 
     def _run_steps(self, count: int) -> None:
+        """Run ``count`` physics steps with the per-step work of the module docstring.
+
+        The loop is the world's cost per physics step beside ``mj_step`` (bench/bench_world.py
+        measures the ratio): what it calls is bound once, and each device does its work in
+        place, in preallocated buffers.
+        """
         model, data = self.model, self.data
         held = self.blocks_between_pads()
-        active = [self._friction[(p, b)] for b in held for p in PADS]
-        kappa = self.params["load_cell_shear_coupling"]
-        for _ in range(count):
-            self.arm.apply(data, data.time)
-            self.gripper.apply(data, data.time)
-            mujoco.mj_step(model, data)
-            self._steps += 1
-            for friction in active:
-                friction.update(model, data)
-            if self._steps % self._magnet_every == 0:
-                events = self.magnets.update(data)
-                if events:
-                    self.events.extend(events)
-            if self._steps % self._load_cell_every == 0:
-                force = self.gripper.load_cell_n(data)
-                if force > self.peak_grip_force_n:
-                    self.peak_grip_force_n = force
-                if kappa and held:
-                    force -= kappa * self._left_pad_shear_n()
-                self.load_cell.sample(force, self._steps * model.opt.timestep)
-                if self.load_cell.new_output:
-                    sample = (self.load_cell.output_t_s, self.load_cell.output_n)
-                    self.load_cell_samples.append(sample)
-                    self._load_cell_history.append(sample)
+        # per held block: both pads' slip speeds, measured together, and their switches
+        frictions = [(self._pad_speeds[b], [self._friction[(p, b)].advance for p in PADS])
+                     for b in held]
+        kappa = self.params["load_cell_shear_coupling"] if held else 0.0
+        arm, gripper, magnets, cell = self.arm.apply, self.gripper.apply, self.magnets, \
+            self.load_cell
+        step, timestep = mujoco.mj_step, model.opt.timestep
+        magnet_every, cell_every = self._magnet_every, self._load_cell_every
+        samples, history = self.load_cell_samples, self._load_cell_history
+        steps = self._steps
+        try:
+            for _ in range(count):
+                now = data.time
+                arm(data, now)
+                gripper(data, now)
+                step(model, data)
+                steps += 1
+                for speeds, switches in frictions:
+                    for switch, speed in zip(switches, speeds(model, data), strict=True):
+                        switch(model, data, speed)
+                if steps % magnet_every == 0:
+                    events = magnets.update(data)
+                    if events:
+                        self.events.extend(events)
+                if steps % cell_every == 0:
+                    force = self.gripper.load_cell_n(data)
+                    if force > self.peak_grip_force_n:
+                        self.peak_grip_force_n = force
+                    if kappa:
+                        force -= kappa * self._left_pad_shear_n()
+                    cell.sample(force, steps * timestep)
+                    if cell.new_output:
+                        sample = (cell.output_t_s, cell.output_n)
+                        samples.append(sample)
+                        history.append(sample)
+        finally:
+            self._steps = steps
         self._check_stable()
 
     def _spot_on(self, block: str):
@@ -505,12 +541,34 @@ class AssemblyWorld:
         return along
 
     def _left_pad_shear_n(self) -> float:
-        """Magnitude of the tangential contact force on the load-cell (left) pad, in N."""
-        data, total = self.data, 0.0
-        geoms = data.contact.geom[: data.ncon]
-        for c in np.flatnonzero((geoms == self._load_cell_pad).any(axis=1)):
-            mujoco.mj_contactForce(self.model, data, int(c), self._force6)
-            total += math.hypot(self._force6[1], self._force6[2])
+        """Magnitude of the tangential contact force on the load-cell (left) pad, in N: the sum
+        over its contacts of each contact's tangential force.
+
+        Read from the scene's ``left_pad_contacts`` sensor (MuJoCo's own contact sensor, which
+        lists the pad's contacts in the order of the contact list with the forces of
+        ``mj_contactForce``: the same sum, bit for bit), or, for a scene without that sensor
+        or with more contacts than it holds, by a scan of the contact list.
+        """
+        if self._pad_contacts is not None:
+            adr, slots = self._pad_contacts
+            values = self.data.sensordata[adr:adr + 4 * slots].tolist()
+            found = int(values[0])
+            if found <= slots:
+                total = 0.0
+                for at in range(1, 4 * found, 4):
+                    total += math.hypot(values[at + 1], values[at + 2])
+                return total
+        return self._scanned_left_pad_shear_n()
+
+    def _scanned_left_pad_shear_n(self) -> float:
+        """:meth:`_left_pad_shear_n` by a scan of the contact list."""
+        data, model, force, total = self.data, self.model, self._force6, 0.0
+        # a contact lists the pad once (a geom never touches itself): its row is the index
+        # of the pad's entry in the flattened (ncon, 2) geom pairs, halved
+        entries = np.flatnonzero(data.contact.geom[: data.ncon].ravel() == self._load_cell_pad)
+        for c in (entries >> 1).tolist():
+            mujoco.mj_contactForce(model, data, c, force)
+            total += math.hypot(force[1], force[2])
         return total
 
     def _check_stable(self) -> None:
@@ -528,6 +586,29 @@ class AssemblyWorld:
         if not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()):
             raise SimulationError(f"physics diverged at t={self.data.time:.3f} s: non-finite "
                                   "state")
+
+
+#: The left pad's contact sensor of ``scenes/xarm7.xml``: its data are, per contact slot, the
+#: number of contacts found and the force in the contact frame (normal, two tangential).
+PAD_CONTACT_SENSOR = "left_pad_contacts"
+_FOUND_AND_FORCE = (1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)) | \
+    (1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE))
+
+
+def _pad_contact_sensor(model: mujoco.MjModel, pad_geom: int) -> tuple[int, int] | None:
+    """``(sensordata address, contact slots)`` of :data:`PAD_CONTACT_SENSOR` when the scene
+    has it as expected (a contact sensor of every contact of ``pad_geom``, unreduced, with the
+    fields found and force), else None."""
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, PAD_CONTACT_SENSOR)
+    if sensor < 0:
+        return None
+    fields, reduce, slots = (int(v) for v in model.sensor_intprm[sensor][:3])
+    expected = (model.sensor_type[sensor] == mujoco.mjtSensor.mjSENS_CONTACT
+                and model.sensor_objtype[sensor] == mujoco.mjtObj.mjOBJ_GEOM
+                and model.sensor_objid[sensor] == pad_geom and model.sensor_refid[sensor] < 0
+                and fields == _FOUND_AND_FORCE and reduce == 0 and slots > 0
+                and model.sensor_dim[sensor] == 4 * slots)
+    return (int(model.sensor_adr[sensor]), slots) if expected else None
 
 
 def _validated(declared: tuple[Param, ...], params: dict[str, Any]) -> dict[str, Any]:
