@@ -10,6 +10,7 @@ one jaw, in metres); like the arm controller, the caller steps the simulation an
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -96,6 +97,11 @@ class Gripper:
 
     def apply(self, data: mujoco.MjData, t_s: float) -> None:
         """Move the actuator's ctrl towards the target (rate-limited) at time ``t_s``."""
+        self._advance(data, t_s)
+        data.ctrl[self.actuator_id] = self._ctrl
+
+    def _advance(self, data: mujoco.MjData, t_s: float) -> None:
+        """The ramp's ctrl at time ``t_s`` (``_ctrl``)."""
         if self._ctrl is None:
             # ramp from where the jaws are, not from whatever ctrl held
             self._ctrl = self.opening_m(data)
@@ -106,7 +112,20 @@ class Gripper:
         self._t_last = t_s
         delta = self.target_opening_m - self._ctrl
         self._ctrl += max(-step, min(step, delta))
-        data.ctrl[self.actuator_id] = self._ctrl
+
+    def commands(self, data: mujoco.MjData, times_s: Sequence[float]) -> list[float]:
+        """The ctrl values :meth:`apply` would write before physics steps that start at
+        ``times_s`` (the ramp advanced to each in turn; bit for bit), for a caller that writes
+        them itself (:meth:`write`) before each step."""
+        values = []
+        for t_s in times_s:
+            self._advance(data, t_s)
+            values.append(self._ctrl)
+        return values
+
+    def write(self, data: mujoco.MjData, ctrl: float) -> None:
+        """Write one value of :meth:`commands` into ``data.ctrl``."""
+        data.ctrl[self.actuator_id] = ctrl
 
     def reset(self, data: mujoco.MjData) -> None:
         """Forget the ramp state; the target becomes the measured opening of ``data``."""

@@ -16,6 +16,7 @@ z along the tool axis (out of the gripper), y along the jaw opening direction, x
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -288,8 +289,16 @@ class ArmKinematics:
 
 def _dls(jac: np.ndarray, err: np.ndarray, damping: float) -> np.ndarray:
     """Damped least squares: J^T (J J^T + damping^2 I)^-1 err."""
-    rows = jac.shape[0]
-    return jac.T @ np.linalg.solve(jac @ jac.T + damping**2 * np.eye(rows), err)
+    return jac.T @ np.linalg.solve(jac @ jac.T + _damping_matrix(jac.shape[0], damping), err)
+
+
+@functools.lru_cache(maxsize=16)
+def _damping_matrix(rows: int, damping: float) -> np.ndarray:
+    """``damping^2 I`` of ``rows`` rows, made once (read-only): the IK solves thousands of
+    small systems per episode, and building it each time cost as much as the solve."""
+    matrix = damping**2 * np.eye(rows)
+    matrix.flags.writeable = False
+    return matrix
 
 
 def model_id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

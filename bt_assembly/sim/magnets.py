@@ -82,6 +82,8 @@ class MagnetEvent:
     reason: str = ""
 
 
+#: The constraint type of an equality's rows in ``data.efc_type``.
+_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 _FLIP = np.diag([-1.0, -1.0, 1.0])  # 180 degrees about z: x and y reversed, z kept
 
 
@@ -138,16 +140,31 @@ class MagnetSystem:
         self._screen_pairs()
 
     def _screen_pairs(self) -> None:
-        """The connector pairs that could latch now, as (pairs, 2) site ids: both free, of two
-        blocks not latched together. :meth:`update` screens their distances with one gather
-        (a latched pair sits flush, so it would pass the screen on every call after latching).
+        """The connector pairs that could latch now, grouped by block pair: both free, of two
+        blocks not latched together (a latched pair sits flush, so it would pass the screen of
+        :meth:`update` on every call after latching).
+
+        Each group is ``(first body, second body, reach squared, site pairs)``: two connectors
+        of the blocks can be within the capture distance only if the blocks' origins are
+        within ``reach`` (the two connectors' largest distances from their block's origin, the
+        capture distance and a micrometre for rounding), by the triangle inequality.
         """
         busy = {c.name for latch in self.latches for c in (latch.first, latch.second)}
         free = [c for c in self._connectors if c.name not in busy]
-        self._candidate_sites = np.array(
-            [(a.site_id, b.site_id) for i, a in enumerate(free) for b in free[i + 1:]
-             if a.body_id != b.body_id and not self.latched(a.body_id, b.body_id)], dtype=int
-        ).reshape(-1, 2)
+        groups: dict[tuple[int, int], list[tuple[int, int]]] = {}
+        for i, a in enumerate(free):
+            for b in free[i + 1:]:
+                if a.body_id != b.body_id and not self.latched(a.body_id, b.body_id):
+                    key = (min(a.body_id, b.body_id), max(a.body_id, b.body_id))
+                    groups.setdefault(key, []).append((a.site_id, b.site_id))
+        offset = {c.body_id: 0.0 for c in self._connectors}
+        for c in self._connectors:
+            offset[c.body_id] = max(offset[c.body_id],
+                                    float(np.linalg.norm(self.model.site_pos[c.site_id])))
+        capture = self.config.capture_distance_m
+        self._screen = [(first, second,
+                         (offset[first] + offset[second] + capture + 1e-6) ** 2, sites)
+                        for (first, second), sites in groups.items()]
 
     def latched(self, first_body: int, second_body: int) -> bool:
         """Whether the two blocks are latched together."""
@@ -184,12 +201,25 @@ class MagnetSystem:
     # -- latching ----------------------------------------------------------------------
 
     def _any_pair_near(self, data: mujoco.MjData) -> bool:
-        """Whether two connectors of different blocks are within the capture distance."""
-        if not len(self._candidate_sites):
+        """Whether two connectors that could latch are within the capture distance: blocks
+        whose origins are out of reach of each other are passed over first (plain floats: this
+        runs every 4 ms, and per-call numpy overhead would cost more than the arithmetic)."""
+        if not self._screen:
             return False
-        points = data.site_xpos[self._candidate_sites]  # (pairs, 2, 3)
-        gaps = points[:, 0] - points[:, 1]
-        return bool(np.einsum("ij,ij->i", gaps, gaps).min() <= self._capture_sq)
+        xpos, site_xpos, limit = data.xpos, data.site_xpos, self._capture_sq
+        for first, second, reach_sq, sites in self._screen:
+            ax, ay, az = xpos[first].tolist()
+            bx, by, bz = xpos[second].tolist()
+            dx, dy, dz = ax - bx, ay - by, az - bz
+            if dx * dx + dy * dy + dz * dz > reach_sq:
+                continue
+            for site_a, site_b in sites:
+                ax, ay, az = site_xpos[site_a].tolist()
+                bx, by, bz = site_xpos[site_b].tolist()
+                dx, dy, dz = ax - bx, ay - by, az - bz
+                if dx * dx + dy * dy + dz * dz <= limit:
+                    return True
+        return False
 
     def _near(self, data: mujoco.MjData, first: Connector, second: Connector) -> bool:
         offset = data.site_xpos[second.site_id] - data.site_xpos[first.site_id]
@@ -237,8 +267,9 @@ class MagnetSystem:
     def _break_overloaded(self, data: mujoco.MjData) -> list[MagnetEvent]:
         events = []
         for latch in list(self.latches):
-            rows = np.flatnonzero((data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-                                  & (data.efc_id == latch.weld_id))
+            # an int, not the enum: numpy compares an array with a pybind11 enum element by
+            # element in Python (0.4 ms on 300 rows)
+            rows = np.flatnonzero((data.efc_type == _EQUALITY) & (data.efc_id == latch.weld_id))
             if rows.size < 3:
                 continue
             force = data.efc_force[rows[:3]]

@@ -14,6 +14,8 @@ interpolates between them, so the cost per call is small.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import mujoco
 import numpy as np
 
@@ -24,8 +26,9 @@ from .trajectory import JointMove, Move
 class ArmController:
     """Turns the current move's joint references into the arm's servo commands.
 
-    Call :meth:`apply` before every physics step (recommended) or once per control period.
-    It writes ``data.ctrl`` of act1..act7 only:
+    Call :meth:`apply` before every physics step (recommended) or once per control period,
+    or take a whole period's commands at once with :meth:`commands` and :meth:`write` each row
+    before its step (what the world does). It writes ``data.ctrl`` of act1..act7 only:
 
         ctrl = q_ref + ((kv + damping) / kp) * qdot_ref
 
@@ -89,6 +92,32 @@ class ArmController:
     def busy(self) -> bool:
         """True while a move is running."""
         return self.move is not None and not self.move.done
+
+    def commands(self, times_s: Sequence[float]) -> np.ndarray:
+        """The servo commands of act1..act7 for physics steps that start at ``times_s``, as
+        an (n, 7) array: what :meth:`apply` would write before each of them (the move advanced
+        to each time in turn, the same values bit for bit), for a caller that steps a whole
+        control period and writes row ``k`` into ``data.ctrl`` (:meth:`write`) before step
+        ``k``. Leaves the references where the last time puts them.
+        """
+        if self.move is None:
+            return np.tile(self._command_of(self.q_ref, self.qdot_ref), (len(times_s), 1))
+        q_ref, qdot_ref = self.move.advance_many(times_s)
+        self.q_ref, self.qdot_ref = q_ref[-1].copy(), qdot_ref[-1].copy()
+        if self.move.done:
+            self.qdot_ref = np.zeros(7)
+        return self._command_of(q_ref, qdot_ref)
+
+    def write(self, data: mujoco.MjData, command: np.ndarray) -> None:
+        """Write one row of :meth:`commands` into ``data.ctrl``."""
+        data.ctrl[self._ctrl_at] = command
+
+    def _command_of(self, q_ref: np.ndarray, qdot_ref: np.ndarray) -> np.ndarray:
+        """``clip(q_ref + ff * qdot_ref)`` of one reference or of rows of them."""
+        command = np.multiply(self._ff, qdot_ref)
+        np.add(q_ref, command, out=command)
+        np.maximum(command, self._ctrl_lo, out=command)
+        return np.minimum(command, self._ctrl_hi, out=command)
 
     def apply(self, data: mujoco.MjData, t_s: float) -> None:
         """Advance the move to time ``t_s`` (normally ``data.time``) and write the commands."""

@@ -153,6 +153,38 @@ class CartesianMove:
             return self._next[1].copy(), np.zeros(7)
         return _hermite(self._prev, self._next, t)
 
+    def advance_many(self, times_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`advance` at each of ``times_s`` in turn, as (n, 7) arrays of q_ref and
+        qdot_ref: the same values, bit for bit, with the knots' IK run as the times pass
+        them and the interpolation between knots done for all the times at once (one
+        control period's physics steps: per-step numpy calls on 7-vectors cost more than
+        their arithmetic)."""
+        n = len(times_s)
+        q, qdot = np.empty((n, 7)), np.zeros((n, 7))
+        segments: dict[int, tuple[tuple, tuple, list[int], list[float]]] = {}
+        for row, t_s in enumerate(times_s):
+            if self._t0 is None:
+                self._t0 = t_s
+            t = min(self.duration_s, max(0.0, t_s - self._t0))
+            while not self._done and self._next[0] < t:
+                self._add_knot()
+            if self._done:
+                q[row] = self._prev[1]
+                continue
+            if t >= self.duration_s:
+                self._done = True
+                self._prev = self._next
+                q[row] = self._next[1]
+                continue
+            key = id(self._next)
+            if key not in segments:
+                segments[key] = (self._prev, self._next, [], [])
+            segments[key][2].append(row)
+            segments[key][3].append(t)
+        for knot_a, knot_b, rows, ts in segments.values():
+            q[rows], qdot[rows] = _hermite_many(knot_a, knot_b, np.array(ts))
+        return q, qdot
+
     @property
     def done(self) -> bool:
         """True once the move has reached its end (or failed)."""
@@ -215,6 +247,25 @@ def _hermite(knot_a: tuple[float, np.ndarray, np.ndarray],
     return q, qdot
 
 
+def _hermite_many(knot_a: tuple[float, np.ndarray, np.ndarray],
+                  knot_b: tuple[float, np.ndarray, np.ndarray],
+                  t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_hermite` at each of the times ``t`` (shape (n,)), as (n, 7) arrays: the same
+    operations in the same order, element by element, so the same values bit for bit."""
+    ta, qa, va = knot_a
+    tb, qb, vb = knot_b
+    h = tb - ta
+    if h <= 0:
+        return np.tile(qb, (len(t), 1)), np.tile(vb, (len(t), 1))
+    u = (t - ta) / h
+    u2, u3 = u * u, u * u * u
+    q = (((2 * u3 - 3 * u2 + 1)[:, None] * qa + ((u3 - 2 * u2 + u) * h)[:, None] * va)
+         + (-2 * u3 + 3 * u2)[:, None] * qb) + ((u3 - u2) * h)[:, None] * vb
+    qdot = ((((6 * u2 - 6 * u)[:, None] * qa / h + (3 * u2 - 4 * u + 1)[:, None] * va)
+             + (-6 * u2 + 6 * u)[:, None] * qb / h) + (3 * u2 - 2 * u)[:, None] * vb)
+    return q, qdot
+
+
 class JointMove:
     """A joint-space move with a minimum-jerk profile (e.g. back to :data:`HOME_Q`).
 
@@ -270,6 +321,30 @@ class JointMove:
             self._done = True
             return self.target_q.copy(), np.zeros(7)
         return self._q0 + s * self._delta, (ds / self.duration_s) * self._delta
+
+    def advance_many(self, times_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`advance` at each of ``times_s`` in turn, as (n, 7) arrays (the same values,
+        bit for bit: the profile per time in floats, the joint arithmetic for all at once)."""
+        n = len(times_s)
+        q, qdot = np.empty((n, 7)), np.zeros((n, 7))
+        moving, s_values, rates = [], [], []
+        for row, t_s in enumerate(times_s):
+            if self._t0 is None:
+                self._t0 = t_s
+            tau = min(1.0, max(0.0, (t_s - self._t0) / self.duration_s)) \
+                if self.duration_s else 1.0
+            s, ds, _ = minimum_jerk(tau)
+            if tau >= 1.0:
+                self._done = True
+                q[row] = self.target_q
+                continue
+            moving.append(row)
+            s_values.append(s)
+            rates.append(ds / self.duration_s)
+        if moving:
+            q[moving] = self._q0 + np.array(s_values)[:, None] * self._delta
+            qdot[moving] = np.array(rates)[:, None] * self._delta
+        return q, qdot
 
     @property
     def done(self) -> bool:

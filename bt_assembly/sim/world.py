@@ -495,17 +495,24 @@ class AssemblyWorld:
         frictions = [(self._pad_speeds[b], [self._friction[(p, b)].advance for p in PADS])
                      for b in held]
         kappa = self.params["load_cell_shear_coupling"] if held else 0.0
-        arm, gripper, magnets, cell = self.arm.apply, self.gripper.apply, self.magnets, \
-            self.load_cell
+        magnets, cell = self.magnets, self.load_cell
         step, timestep = mujoco.mj_step, model.opt.timestep
+        # the servos' commands depend on time alone: planned for the whole period at once, at
+        # the times each step will start (mj_step adds the timestep to data.time)
+        times, now = [], data.time
+        for _ in range(count):
+            times.append(now)
+            now += timestep
+        arm_commands, write_arm = self.arm.commands(times), self.arm.write
+        gripper_commands, write_gripper = self.gripper.commands(data, times), \
+            self.gripper.write
         magnet_every, cell_every = self._magnet_every, self._load_cell_every
         samples, history = self.load_cell_samples, self._load_cell_history
         steps = self._steps
         try:
-            for _ in range(count):
-                now = data.time
-                arm(data, now)
-                gripper(data, now)
+            for k in range(count):
+                write_arm(data, arm_commands[k])
+                write_gripper(data, gripper_commands[k])
                 step(model, data)
                 steps += 1
                 for speeds, switches in frictions:
