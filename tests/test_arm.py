@@ -394,3 +394,69 @@ def test_grip_force_grows_with_closure_past_contact(kin, data):
         # 1000 N/m servo in series with the 3000 N/m pad: about 750 N/m per jaw
         assert forces[-1] == pytest.approx(750 * closure_m, rel=0.2)
     assert forces[0] < forces[1] < forces[2]
+
+
+# ------------------------------------------------------ a control period's commands at once
+
+
+def _period_times(start_s: float, steps: int, timestep_s: float) -> list[float]:
+    times, now = [], start_s
+    for _ in range(steps):
+        times.append(now)
+        now += timestep_s
+    return times
+
+
+@pytest.mark.parametrize("make_move", [
+    lambda kin: CartesianMove(kin, kin.forward(HOME_Q)[0] + np.array((0.05, -0.03, -0.08)),
+                              speed_m_s=0.1),
+    lambda kin: JointMove(HOME_Q + np.array((0.3, -0.2, 0.1, 0.2, -0.1, 0.1, 0.4)),
+                          speed_rad_s=0.8),
+], ids=["cartesian", "joint"])
+def test_a_periods_commands_equal_a_command_per_step_bit_for_bit(kin, data, make_move):
+    """``ArmController.commands`` (the world's path) writes exactly what ``apply`` before each
+    physics step writes, through knots, the move's end and the hold after it."""
+    _place_arm(kin, data, HOME_Q)
+    per_step, per_period = ArmController(kin, data), ArmController(kin, data)
+    per_step.start(make_move(kin))
+    per_period.start(make_move(kin))
+    timestep, steps = 0.002, 25
+    expected, got = [], []
+    start = 0.0
+    while per_step.busy or len(expected) < 3 * steps or len(expected) % steps:
+        for t_s in _period_times(start, steps, timestep):
+            per_step.apply(data, t_s)
+            expected.append(data.ctrl[kin.actuator_ids].copy())
+        got.extend(per_period.commands(_period_times(start, steps, timestep)))
+        start = _period_times(start, steps + 1, timestep)[-1]
+        if len(expected) > 5000:
+            break
+    np.testing.assert_array_equal(np.array(got), np.array(expected))
+    np.testing.assert_array_equal(per_period.q_ref, per_step.q_ref)
+    np.testing.assert_array_equal(per_period.qdot_ref, per_step.qdot_ref)
+    assert not per_period.busy
+
+
+def test_a_held_pose_commands_the_held_reference_every_step(kin, data):
+    _place_arm(kin, data, HOME_Q)
+    controller = ArmController(kin, data)
+    rows = controller.commands(_period_times(0.0, 25, 0.002))
+    controller.apply(data, 0.0)
+    assert rows.shape == (25, 7)
+    np.testing.assert_array_equal(rows, np.tile(data.ctrl[kin.actuator_ids], (25, 1)))
+
+
+def test_the_grippers_period_of_commands_equals_its_ramp_per_step(kin, data):
+    _place_arm(kin, data, HOME_Q)
+    per_step, per_period = Gripper(kin.model), Gripper(kin.model)
+    for gripper in (per_step, per_period):
+        gripper.reset(data)
+        gripper.command_opening_m(0.004)
+    times = _period_times(0.0, 500, 0.002)
+    expected = []
+    for t_s in times:
+        per_step.apply(data, t_s)
+        expected.append(float(data.ctrl[per_step.actuator_id]))
+    got = per_period.commands(data, times[:250]) + per_period.commands(data, times[250:])
+    assert got == expected
+    assert got[-1] == pytest.approx(0.004)

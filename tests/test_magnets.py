@@ -114,3 +114,19 @@ def test_config_validation():
     with pytest.raises(ValueError, match="strength_n"):
         MagnetConfig(strength_n=-1.0)
     assert math.isclose(MagnetConfig().capture_distance_m, 0.012)
+
+
+def test_the_screen_passes_over_far_blocks_and_latched_pairs():
+    """The screen of every magnet update looks only at connectors that could latch: a block
+    pair out of reach is passed over, a pair within reach is measured connector by connector,
+    and a latched pair leaves the screen until the latch is released."""
+    _, data, magnets = make(gap_m=0.05)  # origins 0.2 m apart: out of reach (0.162 m)
+    assert not magnets._any_pair_near(data)
+    _, data, magnets = make(gap_m=0.0, lateral_m=0.03)  # within reach, connectors 30 mm apart
+    assert not magnets._any_pair_near(data)
+    _, data, magnets = make(gap_m=0.005)
+    assert magnets._any_pair_near(data)
+    assert magnets.update(data) and magnets.latches
+    assert not magnets._screen  # the only pair of blocks is latched
+    magnets.reset(data)
+    assert magnets._screen and magnets._any_pair_near(data)

@@ -19,14 +19,18 @@ REFERENCE = json.loads((REPO / "tests" / "fixtures" / "physics_reference.json").
 
 def test_a_scripted_episode_follows_its_reference_trajectory():
     expected = REFERENCE["scripted_seed_1"]
-    rows = []
+    rows, shears = [], []
 
     def record(world):
         rows.append([world.time_s, *world.tcp_pose()[0].tolist(),
                      *world.block_pose("black").position_m, world.load_cell_n(),
                      world.heavy_displacement_m()])
+        # the shear coupling's contact sensor against a scan of the contact list
+        shears.append((world._left_pad_shear_n(), world._scanned_left_pad_shear_n()))
 
     result = run_scripted_assembly(seed=1, on_period=record)
+    assert [a for a, _ in shears] == [b for _, b in shears]
+    assert sum(1 for a, _ in shears if a > 0.05) > 100  # a gripped block's shear was read
     np.testing.assert_allclose(np.array(rows[::5]), np.array(expected["every_5th_period"]),
                                rtol=0, atol=1e-9)
     assert result.to_dict() == pytest.approx(expected["result"], abs=1e-9)

@@ -138,3 +138,32 @@ def test_a_process_that_renders_a_scene_can_then_train_a_network():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0 and result.stdout == "trained\n", result.stderr[-500:]
+
+
+@pytest.mark.slow
+def test_a_scene_without_the_pads_contact_sensor_scans_the_contacts_to_the_same_episode(
+        tmp_path):
+    """The load cell's shear coupling reads MuJoCo's ``left_pad_contacts`` sensor (compared
+    with a scan of the contact list, bit for bit, in tests/test_physics_reference.py); a scene
+    without the sensor scans the list, and its episode reads and moves the same, bit for bit:
+    the sensor does not move the physics."""
+    from bt_assembly.resources import scenes_dir
+    from bt_assembly.sim.scripted import run_scripted_assembly
+
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    for part in scenes_dir().glob("*.xml"):
+        text = part.read_text()
+        if part.name == "xarm7.xml":
+            start = text.index("    <contact name=\"left_pad_contacts\"")
+            text = text[:start] + text[text.index("/>", start) + 3:]
+        (scenes / part.name).write_text(text)
+    bare = AssemblyWorld(randomize=False, scene_file=str(scenes / "assembly.xml"))
+    assert bare._pad_contacts is None and bare.model.nsensor == 1
+    readings = []
+    run_scripted_assembly(seed=1, world=bare, on_period=lambda w: readings.append(
+        (w.load_cell_n(), *w.data.qpos.tolist())))
+    shipped = []
+    run_scripted_assembly(seed=1, on_period=lambda w: shipped.append(
+        (w.load_cell_n(), *w.data.qpos.tolist())))
+    assert readings == shipped
