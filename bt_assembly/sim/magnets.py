@@ -206,16 +206,18 @@ class MagnetSystem:
         runs every 4 ms, and per-call numpy overhead would cost more than the arithmetic)."""
         if not self._screen:
             return False
-        xpos, site_xpos, limit = data.xpos, data.site_xpos, self._capture_sq
+        xpos, site_xpos, limit = data.xpos.tolist(), None, self._capture_sq
         for first, second, reach_sq, sites in self._screen:
-            ax, ay, az = xpos[first].tolist()
-            bx, by, bz = xpos[second].tolist()
+            ax, ay, az = xpos[first]
+            bx, by, bz = xpos[second]
             dx, dy, dz = ax - bx, ay - by, az - bz
             if dx * dx + dy * dy + dz * dz > reach_sq:
                 continue
+            if site_xpos is None:
+                site_xpos = data.site_xpos.tolist()
             for site_a, site_b in sites:
-                ax, ay, az = site_xpos[site_a].tolist()
-                bx, by, bz = site_xpos[site_b].tolist()
+                ax, ay, az = site_xpos[site_a]
+                bx, by, bz = site_xpos[site_b]
                 dx, dy, dz = ax - bx, ay - by, az - bz
                 if dx * dx + dy * dy + dz * dz <= limit:
                     return True
