@@ -17,11 +17,14 @@ Success Conditions (ground truth, for tests and evaluation):
     black and blue latched (:meth:`AssemblyWorld.latched`) and the heavy object displaced by
     the push (:meth:`AssemblyWorld.heavy_displacement_m`).
 
-Stepping: ``step(period_s)`` runs ``period_s / physics_timestep_s`` physics steps. Before each
-one the arm controller and the gripper write their servo commands; after each one the magnets
-latch or release, the held block's pad pairs switch between static and kinetic friction, and
-the load cell is sampled every 4 ms (250 Hz), its 20 Hz output kept for the slip detectors. A
-non-finite state or a MuJoCo instability warning raises :class:`SimulationError`.
+Stepping: ``step(period_s)`` runs ``period_s / physics_timestep_s`` physics steps. The arm's
+and the gripper's servo commands depend on time alone: they are computed once for the period,
+at the times its steps start, and written before each step. After each step the held block's
+pad pairs switch between static and kinetic friction; every 4 ms the magnets latch or release
+and the load cell is sampled (250 Hz), its 20 Hz output kept for the slip detectors. A
+non-finite state or a MuJoCo instability warning raises :class:`SimulationError`. The loop
+calls ``mujoco`` on the raw structures the ``Physics`` wraps (dm_control's named indexers cost
+more than the work per step), and reads the pad's contact forces from MuJoCo's contact sensor.
 
 Fingertip sensing (why slip shows in the normal force, as on the slip rig):
     - the load cell sits behind the left pad; shear at the pad face loads it through a lever,
