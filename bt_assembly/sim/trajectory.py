@@ -140,17 +140,9 @@ class CartesianMove:
 
         The first call fixes the start time; ``t_s`` must not decrease between calls.
         """
-        if self._t0 is None:
-            self._t0 = t_s
-        t = min(self.duration_s, max(0.0, t_s - self._t0))
-        while not self._done and self._next[0] < t:
-            self._add_knot()
-        if self._done:
+        t = self._interpolation_time(t_s)
+        if t is None:
             return self._prev[1].copy(), np.zeros(7)
-        if t >= self.duration_s:
-            self._done = True
-            self._prev = self._next
-            return self._next[1].copy(), np.zeros(7)
         return _hermite(self._prev, self._next, t)
 
     def advance_many(self, times_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
@@ -163,18 +155,9 @@ class CartesianMove:
         q, qdot = np.empty((n, 7)), np.zeros((n, 7))
         segments: dict[int, tuple[tuple, tuple, list[int], list[float]]] = {}
         for row, t_s in enumerate(times_s):
-            if self._t0 is None:
-                self._t0 = t_s
-            t = min(self.duration_s, max(0.0, t_s - self._t0))
-            while not self._done and self._next[0] < t:
-                self._add_knot()
-            if self._done:
+            t = self._interpolation_time(t_s)
+            if t is None:
                 q[row] = self._prev[1]
-                continue
-            if t >= self.duration_s:
-                self._done = True
-                self._prev = self._next
-                q[row] = self._next[1]
                 continue
             key = id(self._next)
             if key not in segments:
@@ -184,6 +167,23 @@ class CartesianMove:
         for knot_a, knot_b, rows, ts in segments.values():
             q[rows], qdot[rows] = _hermite_many(knot_a, knot_b, np.array(ts))
         return q, qdot
+
+    def _interpolation_time(self, t_s: float) -> float | None:
+        """Bring the knots up to simulation time ``t_s``: the time since the start at which
+        to interpolate between the knots before and after it, or None once the move has
+        ended (its reference is then the last knot's, at rest)."""
+        if self._t0 is None:
+            self._t0 = t_s
+        t = min(self.duration_s, max(0.0, t_s - self._t0))
+        while not self._done and self._next[0] < t:
+            self._add_knot()
+        if self._done:
+            return None
+        if t >= self.duration_s:
+            self._done = True
+            self._prev = self._next
+            return None
+        return t
 
     @property
     def done(self) -> bool:
