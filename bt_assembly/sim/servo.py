@@ -62,7 +62,6 @@ class ArmController:
         # act1..act7 are usually consecutive: a slice of ctrl is written without fancy indexing
         consecutive = len(ids) > 0 and (np.diff(ids) == 1).all()
         self._ctrl_at = slice(int(ids[0]), int(ids[-1]) + 1) if consecutive else ids
-        self._command = np.zeros(len(ids))
         self.reset(data)
 
     def reset(self, data: mujoco.MjData) -> None:
@@ -100,7 +99,7 @@ class ArmController:
         control period and writes row ``k`` into ``data.ctrl`` (:meth:`write`) before step
         ``k``. Leaves the references where the last time puts them.
         """
-        if self.move is None:
+        if self.move is None or not len(times_s):
             return np.tile(self._command_of(self.q_ref, self.qdot_ref), (len(times_s), 1))
         q_ref, qdot_ref = self.move.advance_many(times_s)
         self.q_ref, self.qdot_ref = q_ref[-1].copy(), qdot_ref[-1].copy()
@@ -113,7 +112,8 @@ class ArmController:
         data.ctrl[self._ctrl_at] = command
 
     def _command_of(self, q_ref: np.ndarray, qdot_ref: np.ndarray) -> np.ndarray:
-        """``clip(q_ref + ff * qdot_ref)`` of one reference or of rows of them."""
+        """``clip(q_ref + ff * qdot_ref)`` of one reference or of rows of them (to the
+        actuators' ctrlrange; ``np.clip``'s arithmetic, bit for bit)."""
         command = np.multiply(self._ff, qdot_ref)
         np.add(q_ref, command, out=command)
         np.maximum(command, self._ctrl_lo, out=command)
@@ -125,13 +125,6 @@ class ArmController:
             self.q_ref, self.qdot_ref = self.move.advance(t_s)
             if self.move.done:
                 self.qdot_ref = np.zeros(7)
-        # runs before every physics step: in place, in a preallocated buffer (the same
-        # arithmetic as ``np.clip(q_ref + ff * qdot_ref, lo, hi)``, bit for bit)
-        command = self._command
-        np.multiply(self._ff, self.qdot_ref, out=command)
-        np.add(self.q_ref, command, out=command)
-        np.maximum(command, self._ctrl_lo, out=command)
-        np.minimum(command, self._ctrl_hi, out=command)
-        data.ctrl[self._ctrl_at] = command
+        data.ctrl[self._ctrl_at] = self._command_of(self.q_ref, self.qdot_ref)
 
 
