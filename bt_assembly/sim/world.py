@@ -489,8 +489,9 @@ class AssemblyWorld:
         """Run ``count`` physics steps with the per-step work of the module docstring.
 
         The loop is the world's cost per physics step beside ``mj_step`` (bench/bench_world.py
-        measures the ratio): what it calls is bound once, and each device does its work in
-        place, in preallocated buffers.
+        measures the ratio): what it calls is bound once, the servos' commands come from the
+        period's plan, and the per-step work is plain floats where numpy's per-call cost would
+        exceed the arithmetic.
         """
         model, data = self.model, self.data
         held = self.blocks_between_pads()
