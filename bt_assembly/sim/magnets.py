@@ -124,6 +124,12 @@ class MagnetSystem:
                 pair = (int(self.model.eq_obj1id[i]), int(self.model.eq_obj2id[i]))
                 self._welds[pair] = i
         self._capture_sq = self.config.capture_distance_m ** 2
+        # per block: its connectors' largest distance from the block's origin (m)
+        self._connector_offsets = {c.body_id: 0.0 for c in self._connectors}
+        for c in self._connectors:
+            self._connector_offsets[c.body_id] = max(
+                self._connector_offsets[c.body_id],
+                float(np.linalg.norm(self.model.site_pos[c.site_id])))
         self._cos_capture = math.cos(math.radians(self.config.capture_angle_deg))
         self.latches: list[Latch] = []
         self._calls = 0
@@ -157,11 +163,7 @@ class MagnetSystem:
                 if a.body_id != b.body_id and not self.latched(a.body_id, b.body_id):
                     key = (min(a.body_id, b.body_id), max(a.body_id, b.body_id))
                     groups.setdefault(key, []).append((a.site_id, b.site_id))
-        offset = {c.body_id: 0.0 for c in self._connectors}
-        for c in self._connectors:
-            offset[c.body_id] = max(offset[c.body_id],
-                                    float(np.linalg.norm(self.model.site_pos[c.site_id])))
-        capture = self.config.capture_distance_m
+        offset, capture = self._connector_offsets, self.config.capture_distance_m
         self._screen = [(first, second,
                          (offset[first] + offset[second] + capture + 1e-6) ** 2, sites)
                         for (first, second), sites in groups.items()]
@@ -177,7 +179,7 @@ class MagnetSystem:
         # the weld force is read every fifth call: a latch is overloaded for a while, not once
         check_strength = self.latches and self._calls % 5 == 0
         events = self._break_overloaded(data) if check_strength else []
-        # one vectorized distance test first: most steps no connector is near another
+        # a screen first: on most checks no connector that could latch is near another
         if not self._separating and not self._any_pair_near(data):
             return events
         busy = {c.name for latch in self.latches for c in (latch.first, latch.second)}
