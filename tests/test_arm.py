@@ -460,3 +460,26 @@ def test_the_grippers_period_of_commands_equals_its_ramp_per_step(kin, data):
     got = per_period.commands(data, times[:250]) + per_period.commands(data, times[250:])
     assert got == expected
     assert got[-1] == pytest.approx(0.004)
+
+
+def test_a_move_with_advance_only_is_commanded_time_by_time(kin, data):
+    """A move type of a caller's own, with ``advance`` alone, still runs in the world's
+    period-at-once path: it is advanced at each step's time."""
+    _place_arm(kin, data, HOME_Q)
+
+    class Wave:
+        done = False
+
+        def begin(self, q_start):
+            self.q0 = np.array(q_start)
+
+        def advance(self, t_s):
+            return self.q0 + 0.01 * t_s, np.full(7, 0.01)
+
+    controller = ArmController(kin, data)
+    controller.start(Wave())
+    times = _period_times(0.0, 25, 0.002)
+    rows = controller.commands(times)
+    for t_s, row in zip(times, rows, strict=True):
+        controller.apply(data, t_s)
+        np.testing.assert_array_equal(row, data.ctrl[kin.actuator_ids])

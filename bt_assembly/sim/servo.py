@@ -97,11 +97,17 @@ class ArmController:
         an (n, 7) array: what :meth:`apply` would write before each of them (the move advanced
         to each time in turn, the same values bit for bit), for a caller that steps a whole
         control period and writes row ``k`` into ``data.ctrl`` (:meth:`write`) before step
-        ``k``. Leaves the references where the last time puts them.
+        ``k``. Leaves the references where the last time puts them. A move without
+        ``advance_many`` (the two of :mod:`.trajectory` have it) is advanced time by time.
         """
         if self.move is None or not len(times_s):
             return np.tile(self._command_of(self.q_ref, self.qdot_ref), (len(times_s), 1))
-        q_ref, qdot_ref = self.move.advance_many(times_s)
+        many = getattr(self.move, "advance_many", None)
+        if many is not None:
+            q_ref, qdot_ref = many(times_s)
+        else:  # a move with advance only: called at each time
+            q_ref, qdot_ref = (np.array(v) for v in zip(*(self.move.advance(t) for t in times_s),
+                                                        strict=True))
         self.q_ref, self.qdot_ref = q_ref[-1].copy(), qdot_ref[-1].copy()
         if self.move.done:
             self.qdot_ref = np.zeros(7)
