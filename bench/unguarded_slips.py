@@ -21,6 +21,7 @@ import statistics
 import time
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,15 +35,18 @@ RESULTS = Path(__file__).resolve().parent / "results" / "unguarded_slips.json"
 RECORDED: list[dict[str, Any]] = []
 
 
+@dataclass
 class UnguardedSlipMonitor(episode.TaskMonitor):
     """The campaign's monitor, also recording each unguarded slip's phase and travel."""
 
+    _running: set[str] = field(default_factory=set)  # the nodes RUNNING now
+    _open: dict[str, Any] | None = None  # the unguarded slip in progress
+
     def observe(self, world: Any, record: dict[str, Any], period_s: float) -> None:
-        running = self.__dict__.setdefault("_running", set())
         for path, status in record.get("changed", {}).items():
-            (running.add if status == "RUNNING" else running.discard)(path)
+            (self._running.add if status == "RUNNING" else self._running.discard)(path)
         super().observe(world, record, period_s)
-        open_slip = self.__dict__.get("_open")
+        open_slip = self._open
         if open_slip is not None:
             in_tcp = np.asarray(world.block_in_tcp(self.block), dtype=float)
             travel = 1000 * float(np.linalg.norm(in_tcp - open_slip["start"]))
@@ -56,7 +60,7 @@ class UnguardedSlipMonitor(episode.TaskMonitor):
         before = self.unguarded_slips
         super()._slip_began(onset_s, start, now, period_s)
         if self.unguarded_slips > before:
-            running = sorted(self.__dict__.get("_running", ()), key=lambda p: p.count("/"))
+            running = sorted(self._running, key=lambda p: p.count("/"))
             phase = running[-1].rsplit("/", 1)[-1] if running else "-"
             self._open = {"onset_s": round(onset_s, 3), "phase": phase, "start": start.copy(),
                           "travel_mm": 0.0}

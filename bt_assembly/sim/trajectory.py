@@ -313,14 +313,11 @@ class JointMove:
 
     def advance(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Joint references at time ``t_s``: (q_ref (rad), qdot_ref (rad/s))."""
-        if self._t0 is None:
-            self._t0 = t_s
-        tau = min(1.0, max(0.0, (t_s - self._t0) / self.duration_s)) if self.duration_s else 1.0
-        s, ds, _ = minimum_jerk(tau)
-        if tau >= 1.0:
-            self._done = True
+        profile = self._profile_at(t_s)
+        if profile is None:
             return self.target_q.copy(), np.zeros(7)
-        return self._q0 + s * self._delta, (ds / self.duration_s) * self._delta
+        s, rate = profile
+        return self._q0 + s * self._delta, rate * self._delta
 
     def advance_many(self, times_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`advance` at each of ``times_s`` in turn, as (n, 7) arrays (the same values,
@@ -329,22 +326,29 @@ class JointMove:
         q, qdot = np.empty((n, 7)), np.zeros((n, 7))
         moving, s_values, rates = [], [], []
         for row, t_s in enumerate(times_s):
-            if self._t0 is None:
-                self._t0 = t_s
-            tau = min(1.0, max(0.0, (t_s - self._t0) / self.duration_s)) \
-                if self.duration_s else 1.0
-            s, ds, _ = minimum_jerk(tau)
-            if tau >= 1.0:
-                self._done = True
+            profile = self._profile_at(t_s)
+            if profile is None:
                 q[row] = self.target_q
                 continue
             moving.append(row)
-            s_values.append(s)
-            rates.append(ds / self.duration_s)
+            s_values.append(profile[0])
+            rates.append(profile[1])
         if moving:
             q[moving] = self._q0 + np.array(s_values)[:, None] * self._delta
             qdot[moving] = np.array(rates)[:, None] * self._delta
         return q, qdot
+
+    def _profile_at(self, t_s: float) -> tuple[float, float] | None:
+        """The profile at time ``t_s``: ``(s, ds/dt)``, or None once the move has ended (the
+        first call fixes the start time)."""
+        if self._t0 is None:
+            self._t0 = t_s
+        tau = min(1.0, max(0.0, (t_s - self._t0) / self.duration_s)) if self.duration_s else 1.0
+        if tau >= 1.0:
+            self._done = True
+            return None
+        s, ds, _ = minimum_jerk(tau)
+        return s, ds / self.duration_s
 
     @property
     def done(self) -> bool:

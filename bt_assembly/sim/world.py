@@ -237,7 +237,9 @@ class AssemblyWorld:
         self._pad_pairs = {(p, b): pair_index(self.model, p, f"{b}_block")
                            for p in PADS for b in BLOCKS}
         self._friction: dict[tuple[str, str], StaticKineticFriction] = {}
-        self._pad_speeds: dict[str, BodySlipSpeeds] = {}
+        # what the step loop measures: both pads' slip speeds on a block in one call
+        self._pad_speeds = {block: BodySlipSpeeds(self.model, self._pad_geom_ids,
+                                                  self._body[block]) for block in BLOCKS}
         self._steps = 0
         self.events: list[MagnetEvent] = []
         self.load_cell_samples: list[tuple[float, float]] = []
@@ -288,9 +290,6 @@ class AssemblyWorld:
                                        self._body[block]),
                 texture=texture, position_fn=self._spot_on(block))
             for (pad, block), pair in self._pad_pairs.items()}
-        # what the step loop measures: both pads' slip speeds on a block in one call
-        self._pad_speeds = {block: BodySlipSpeeds(self.model, self._pad_geom_ids,
-                                                  self._body[block]) for block in BLOCKS}
         self.episode = episode
         self._steps = 0
         self.events = []
@@ -631,10 +630,7 @@ def _validated(declared: tuple[Param, ...], params: dict[str, Any]) -> dict[str,
                              f"available: {', '.join(by_name)}")
     values = {p.name: params.get(p.name, p.default) for p in declared}
     for name, value in values.items():
-        param = by_name[name]
-        if value is None and param.default is None:
-            continue
-        problem = param.check(value)
+        problem = by_name[name].check(value)  # null passes where the default is null
         if problem:
             raise UsageError(f"scene 'assembly': parameter '{name}' {problem}")
     return values

@@ -61,6 +61,8 @@ from .envelope import GraspEnvelope, quiet_state
 COMBINERS = ("mean", "max")
 #: Which group judges the current grasp (:attr:`EnsembleDetector.judging`).
 GROUPS = ("members", "elsewhere")
+#: How a message names one detector of each group.
+_LABELS = {"members": "member", "elsewhere": "elsewhere member"}
 
 
 class EnsembleDetector(StreamingSlipDetector):
@@ -128,8 +130,7 @@ class EnsembleDetector(StreamingSlipDetector):
                 missing = [m for m in ("reset", "update", "predict_proba")
                            if not callable(getattr(member, m, None))]
                 if missing:
-                    label = "member" if group == "members" else "elsewhere member"
-                    raise ValueError(f"ensemble {label} {index} ({member!r}) lacks "
+                    raise ValueError(f"ensemble {_LABELS[group]} {index} ({member!r}) lacks "
                                      f"{', '.join(missing)}")
         if combine not in COMBINERS:
             raise ValueError(f"combine must be one of {', '.join(COMBINERS)}, got {combine!r}")
@@ -157,7 +158,11 @@ class EnsembleDetector(StreamingSlipDetector):
         self.judging: str | None = None if envelope is not None else "members"
         self.quiet_state: tuple[float, float] | None = None
         self._first: list[float] = []
-        self._active = self.members
+        self._groups = {"members": self.members, "elsewhere": self.elsewhere}
+        # each group's latest outputs while streaming, one buffer per group (no array made
+        # per sample)
+        self._latest = {group: np.empty(len(detectors))
+                        for group, detectors in self._groups.items()}
 
     @classmethod
     def check(cls, params: dict[str, Any]) -> list[str]:
@@ -186,7 +191,6 @@ class EnsembleDetector(StreamingSlipDetector):
         self._first = []
         self.quiet_state = None
         self.judging = None if self.envelope is not None else "members"
-        self._active = self.members
 
     def update(self, force_n: float) -> float:
         """Push one 20 Hz sample to the members judging the grasp; the combined probability
@@ -197,18 +201,20 @@ class EnsembleDetector(StreamingSlipDetector):
         """
         if self.judging is None:
             return self._calibrating(force_n)
-        return self._stream(self._active, force_n)
+        return self._stream(self.judging, force_n)
 
-    def _stream(self, detectors: list[Any], force_n: float) -> float:
-        latest = np.array([member.update(force_n) for member in detectors], dtype=float)
-        self._check(latest, detectors=detectors)
+    def _stream(self, group: str, force_n: float) -> float:
+        latest = self._latest[group]
+        for index, member in enumerate(self._groups[group]):
+            latest[index] = member.update(force_n)
+        self._check(latest, group)
         if np.isnan(latest).any():
             return math.nan
         return float(self._combined(latest, axis=0))
 
     def _calibrating(self, force_n: float) -> float:
         """Feed both groups while the grasp's first window fills; then pick the judging one."""
-        outputs = [self._stream(group, force_n) for group in (self.members, self.elsewhere)]
+        outputs = [self._stream(group, force_n) for group in GROUPS]
         self._first.append(float(force_n))
         if len(self._first) < self.window_size:
             return math.nan
@@ -216,7 +222,6 @@ class EnsembleDetector(StreamingSlipDetector):
         self.quiet_state = quiet_state(self._first)
         inside = self.envelope.contains(*self.quiet_state)
         self.judging = GROUPS[0] if inside else GROUPS[1]
-        self._active = self.members if inside else self.elsewhere
         self._first = []
         return outputs[0] if inside else outputs[1]
 
@@ -242,20 +247,19 @@ class EnsembleDetector(StreamingSlipDetector):
     def _routed(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The combined probabilities of ``windows``, each judged by the group its own quiet
         state picks, and which windows lie outside the envelope."""
-        out = self._predicted(self.members, windows)
+        out = self._predicted("members", windows)
         outside = self._outside(windows)
         if outside.any():
-            out[outside] = self._predicted(self.elsewhere, windows[outside])
+            out[outside] = self._predicted("elsewhere", windows[outside])
         return out, outside
 
-    def _predicted(self, detectors: list[Any], windows: np.ndarray) -> np.ndarray:
+    def _predicted(self, group: str, windows: np.ndarray) -> np.ndarray:
         probabilities = np.stack([np.asarray(m.predict_proba(windows), dtype=float)
-                                  for m in detectors])
-        self._check(probabilities, batch=True, detectors=detectors)
+                                  for m in self._groups[group]])
+        self._check(probabilities, group, batch=True)
         return self._combined(probabilities, axis=0)
 
-    def _check(self, probabilities: np.ndarray, batch: bool = False,
-               detectors: list[Any] | None = None) -> None:
+    def _check(self, probabilities: np.ndarray, group: str, batch: bool = False) -> None:
         """Refuse a member's output outside [0, 1] (NaN is let through while streaming: a
         window filling, which the slip guard bounds by :attr:`window_size`): the mean would
         hide it (-6.6 beside 0.9 averages to a valid-looking probability).
@@ -267,11 +271,11 @@ class EnsembleDetector(StreamingSlipDetector):
         if not batch:
             bad &= ~np.isnan(probabilities)
         if bad.any():
-            detectors = self.members if detectors is None else detectors
-            label = "member" if detectors is self.members else "elsewhere member"
+            detectors = self._groups[group]
             index = int(np.argwhere(bad)[0][0])
             value = probabilities[index][bad[index]][0] if batch else probabilities[index]
-            raise ValueError(f"ensemble {label} {index} ({type(detectors[index]).__name__}) "
+            raise ValueError(f"ensemble {_LABELS[group]} {index} "
+                             f"({type(detectors[index]).__name__}) "
                              f"returned {float(value)!r}, not a probability in [0, 1]")
 
     def flag(self, probability: float) -> bool:

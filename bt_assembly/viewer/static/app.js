@@ -260,6 +260,13 @@ class Viewer {
       {name: "motion", title: "travel of the TCP, of the heavy object", unit: "m",
        lines: [["tcp", travel, "#2ca02c"], ["heavy", this.heavy, "#9467bd"]]},
     ].filter((panel) => panel.lines.some(([, points]) => points.length));
+    const caption = (y, text) => {  // a panel's one line of text, at its top left
+      const label = document.createElementNS(ns, "text");
+      label.setAttribute("x", "4"); label.setAttribute("y", String(y));
+      label.setAttribute("font-size", "12");
+      label.textContent = text;
+      return label;
+    };
     const H = 90;
     svg.setAttribute("viewBox", `0 0 600 ${H * Math.max(1, panels.length)}`);
     svg.style.height = `${H * Math.max(1, panels.length)}px`;
@@ -285,11 +292,8 @@ class Viewer {
         line.dataset.points = points.length;
         group.append(line);
       }
-      const label = document.createElementNS(ns, "text");
-      label.setAttribute("x", "4"); label.setAttribute("y", String(top + 13));
-      label.setAttribute("font-size", "12");
       const unit = panel.unit ? ` ${panel.unit}` : "";
-      label.textContent = `${panel.title}: ${low.toFixed(2)}-${high.toFixed(2)}${unit}`;
+      const label = caption(top + 13, `${panel.title}: ${low.toFixed(2)}-${high.toFixed(2)}${unit}`);
       if (index) {
         const rule = document.createElementNS(ns, "line");
         rule.setAttribute("x1", "0"); rule.setAttribute("x2", "600");
@@ -301,11 +305,7 @@ class Viewer {
       svg.append(group);
     });
     if (!panels.length) {
-      const label = document.createElementNS(ns, "text");
-      label.setAttribute("x", "4"); label.setAttribute("y", "14");
-      label.setAttribute("font-size", "12");
-      label.textContent = "no load-cell or motion telemetry in this log";
-      svg.append(label);
+      svg.append(caption(14, "no load-cell or motion telemetry in this log"));
     }
     const cursor = document.createElementNS(ns, "line");
     cursor.setAttribute("id", "cursor");
