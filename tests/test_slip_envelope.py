@@ -15,7 +15,13 @@ from bt_assembly.cli.main import main
 from bt_assembly.errors import TreeError
 from bt_assembly.runner import Runner
 from bt_assembly.slip.ensemble import EnsembleDetector
-from bt_assembly.slip.envelope import GraspEnvelope, measure_envelope, quiet_state
+from bt_assembly.slip.envelope import (
+    GraspEnvelope,
+    common_resolution,
+    measure_envelope,
+    on_grid,
+    quiet_state,
+)
 from bt_assembly.slip_study.traces import SlipTrace
 from bt_assembly.slip_study.zoo import traces_envelope
 
@@ -224,7 +230,112 @@ def test_each_group_is_flagged_at_its_own_threshold():
 
 
 
-SHIPPED_ENVELOPE = "envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883]}"
+def test_a_resolution_sends_a_grasp_off_the_cells_grid_to_the_elsewhere_members():
+    envelope = {**INSIDE, "resolution_n": 0.005}
+    detector = EnsembleDetector([BelowDetector(window_size=3, limit=1.0)], envelope=envelope,
+                                elsewhere=[BelowDetector(window_size=3, limit=10.0)])
+    stream(detector, [3.0, 3.005, 2.995, 3.0])  # the 5 mN cell's readings
+    assert detector.judging == "members" and detector.outside_because is None
+    stream(detector, [3.0, 3.0021, 2.9987, 3.0])  # the same grasp, read by another cell
+    assert detector.judging == "elsewhere"
+    assert detector.outside_because == "its readings are off the cell's 5 mN grid"
+    stream(detector, [6.0, 6.005, 5.995, 6.0])  # on the grid, outside the box
+    assert detector.outside_because == "its level and noise lie outside the box"
+    windows = np.array([[3.0, 3.005, 3.0], [3.0, 3.0021, 3.0]])
+    assert detector.predict_proba(windows).tolist() == [0.0, 1.0]
+    # without a resolution the second grasp is the members'
+    assert EnsembleDetector([BelowDetector(window_size=3)], envelope=INSIDE,
+                            elsewhere=[BelowDetector(window_size=3)]
+                            )._outside(windows).tolist() == [False, False]
+
+
+def test_the_grid_and_a_sets_common_resolution():
+    rng = np.random.default_rng(1)
+    quantized = [np.round((5.0 + 0.01 * rng.standard_normal(20)) / 0.005) * 0.005
+                 for _ in range(10)]
+    assert common_resolution(quantized) == 0.005
+    assert on_grid(quantized[0], 0.005) and not on_grid(quantized[0], 0.01)
+    # a 32-bit float of a quantized reading is still on its grid
+    assert on_grid(np.float32(quantized[0]), 0.005)
+    assert common_resolution([5.0 + 0.01 * rng.standard_normal(20)]) is None  # unquantized
+    assert common_resolution([np.full(20, 2.0)]) is None  # a repeated value tells no step
+    # cells of 10 mN and 1 mN: every reading lies on the finer grid
+    coarse = np.round((3.0 + 0.02 * rng.standard_normal(20)) / 0.01) * 0.01
+    fine = np.round((3.0 + 0.02 * rng.standard_normal(20)) / 0.001) * 0.001
+    assert common_resolution([coarse, fine]) == 0.001
+    # one unquantized grasp in the set: no common step
+    assert common_resolution([*quantized, 5.0 + 0.01 * rng.standard_normal(20)]) is None
+
+
+@pytest.mark.parametrize("resolution, message", [
+    (0.0, "resolution_n must be in"), (2.0, "resolution_n must be in"),
+    ("fine", "must be a number"),
+])
+def test_a_bad_resolution_is_a_clear_error(resolution, message):
+    with pytest.raises(ValueError, match=message):
+        GraspEnvelope.from_mapping({**INSIDE, "resolution_n": resolution})
+    envelope = GraspEnvelope.from_mapping({**INSIDE, "resolution_n": 0.005})
+    assert GraspEnvelope.from_mapping(envelope.as_dict()) == envelope
+
+
+class Fixed(BelowDetector):
+    """A detector whose every window has the probability it was made with."""
+
+    def __init__(self, probability, **kwargs):
+        super().__init__(window_size=3, **kwargs)
+        self.probability = probability
+
+    def predict_proba(self, windows):
+        return np.full(len(windows), self.probability)
+
+
+@pytest.mark.parametrize("members, elsewhere, expected, flagged", [
+    (0.2, 0.95, 0.75, True),   # the second opinion is sure: (0.95 - 0.9) / 0.1 * 0.5 + 0.5
+    (0.2, 0.85, 0.85 * 0.5 / 0.9, False),  # the elsewhere members' own flag, not enough
+    (0.6, 0.1, 0.6, True),     # the members flag as before
+    (0.1, 0.9, 0.5, True),     # exactly the second opinion's threshold
+])
+def test_a_second_opinion_flags_inside_the_envelope_at_its_own_threshold(
+        members, elsewhere, expected, flagged):
+    detector = EnsembleDetector([Fixed(members)], envelope=INSIDE,
+                                elsewhere=[Fixed(elsewhere)], elsewhere_threshold=0.5,
+                                second_opinion=0.9)
+    out = stream(detector, [3.0, 3.01, 2.99, 3.0])
+    assert detector.judging == "members"
+    assert out[2:] == [pytest.approx(expected)] * 2 and detector.flag(out[-1]) is flagged
+    windows = np.array([[3.0, 3.0, 3.0], [6.0, 6.0, 6.0]])
+    # on windows the same: inside, the larger of the two; outside, the elsewhere members'
+    assert detector.predict_proba(windows).tolist() == [pytest.approx(expected), elsewhere]
+    # outside the envelope the elsewhere members judge alone, as without a second opinion
+    assert stream(detector, [6.0] * 4)[2:] == [elsewhere] * 2
+    assert detector.judging == "elsewhere"
+
+
+def test_without_a_second_opinion_the_members_judge_inside_alone():
+    detector = EnsembleDetector([Fixed(0.2)], envelope=INSIDE, elsewhere=[Fixed(0.99)])
+    assert stream(detector, [3.0] * 4)[2:] == [0.2, 0.2]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"second_opinion": 0.9}, "needs an envelope"),
+    ({"envelope": INSIDE, "elsewhere": [Fixed(0.5)], "second_opinion": 1.5}, r"in \(0, 1\)"),
+])
+def test_a_bad_second_opinion_is_a_clear_error(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        EnsembleDetector([Fixed(0.5)], **kwargs)
+
+
+def test_replacing_a_group_takes_effect():
+    # a benchmark swaps in a detector trained without the domain it scores
+    detector = EnsembleDetector([Fixed(0.2)], envelope=INSIDE, elsewhere=[Fixed(0.3)])
+    detector.elsewhere = [Fixed(0.7), Fixed(0.9)]
+    assert stream(detector, [6.0] * 4)[2:] == [pytest.approx(0.8)] * 2
+    detector.members = [Fixed(0.4)]
+    assert stream(detector, [3.0] * 4)[2:] == [0.4, 0.4]
+
+
+SHIPPED_ENVELOPE = ("envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883], "
+                    "resolution_n: 0.005}")
 
 
 @pytest.mark.parametrize("replacement, problem", [

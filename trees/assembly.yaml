@@ -38,10 +38,11 @@ plugins:
         - {name: lstm, params: {weights: "shipped:task_gradient"}}
       combine: mean
       # the grasps the task LSTMs were trained on (bt-assembly slip envelope task data/task):
-      # a grasp whose first window reads another grip level or load-cell noise is another
+      # a grasp whose first window reads another grip level or load-cell noise, or whose
+      # readings are off the 5 mN grid of the cell they were trained on, is another
       # gripper's, and the CNN trained on every slip domain judges it (flagged at the
       # threshold calibrated in its weights file)
-      envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883]}
+      envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883], resolution_n: 0.005}
       elsewhere:
         - {name: cnn, params: {weights: "shipped:zoo"}}
   slip_aggregator: {name: vote, params: {window: 10, threshold: 6}}

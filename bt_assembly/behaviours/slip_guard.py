@@ -217,12 +217,13 @@ class SlipGuard(Behaviour):
             return
         self._judging_recorded = True
         level, noise = state
-        where = "inside" if judging == "members" else "outside"
+        why = getattr(self._detector, "outside_because", None)
+        where = "inside the members' envelope" if judging == "members" else \
+            f"outside the members' envelope ({why})" if why else "outside the members' envelope"
         self.context.record(self.path, "grasp_envelope",
                             f"the grasp reads {level:.2f} N with {noise:.3f} N of noise, "
-                            f"{where} the members' envelope: judged by the {judging} "
-                            f"detectors", judging=judging, level_n=round(level, 4),
-                            noise_n=round(noise, 5))
+                            f"{where}: judged by the {judging} detectors", judging=judging,
+                            level_n=round(level, 4), noise_n=round(noise, 5))
 
     def _detector_fault(self, problem: str, probability: float) -> Status:
         """Fail safe on an invalid detector output: a ``detector_fault`` event naming the

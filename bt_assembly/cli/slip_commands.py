@@ -141,10 +141,15 @@ def cmd_slip_envelope(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(envelope))
         return 0
+    resolution = envelope.pop("resolution_n", None)
     print(f"# the grasps of {args.data} ({args.domain}, {len(traces)} traces): the level and "
-          f"noise of the window a guard calibrates on, all of them, widened x1.25")
-    print("envelope: {" + ", ".join(f"{key}: [{low:g}, {high:g}]"
-                                    for key, (low, high) in envelope.items()) + "}")
+          f"noise of the window a guard calibrates on, all of them, widened x1.25"
+          + ("; every reading on the load cell's grid" if resolution else
+             "; the readings share no quantization step"))
+    print("envelope: {" + ", ".join([f"{key}: [{low:g}, {high:g}]"
+                                     for key, (low, high) in envelope.items()]
+                                    + ([f"resolution_n: {resolution:g}"] if resolution else []))
+          + "}")
     return 0
 
 

@@ -40,10 +40,30 @@ domains) when it does not. The choice holds until the next reset (a new grasp):
 .. code-block:: yaml
 
           combine: mean
-          envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883]}
+          envelope: {level_n: [3.582, 17.1875], noise_n: [0.0084, 0.2883], resolution_n: 0.005}
           elsewhere:
             - {name: lstm, params: {weights: shipped}}
             - {name: cnn, params: {weights: "shipped:zoo"}}
+
+**A second opinion inside the envelope** (``second_opinion``). An envelope cannot tell every
+other gripper from the members' own: another gripper's grasp that reads like theirs is
+judged by specialists that miss many of its slips (on the slip domains' grasps that land
+inside the task pair's level-and-noise box, the pair declared 31-98 % of the slips, the
+cross-domain CNN, held out of the domain, 55-100 %). With ``second_opinion: P``, the elsewhere
+members also judge the grasps inside the envelope, beside the members, and a window is
+flagged when the members flag it *or* the elsewhere members' probability reaches ``P``, a
+threshold stricter than their own, so that they speak up on a slip they are sure of and stay
+quiet on the specialists' gripper, whose grasps they know less well. The ensemble's
+probability inside the envelope is then the larger of the members' and the elsewhere
+members' mapped so that ``P`` falls on :attr:`threshold` (piecewise linear, monotone): the
+tree's aggregator sees one flag per window, as before.
+
+It is a trade, measured (README, "Slip detection across domains"): on those foreign grasps,
+a second opinion at 0.8 raised the rig's slips declared from 54 to 92 % and the bursts' from
+71 to 86 %; on the task's own pushes (``trees/assembly.yaml`` with ``second_opinion: 0.8``,
+seeds 0-50) the CNN declared before the slip began in 27 of 51 episodes (all 51 succeeded,
+the declarations halved the latency), at 0.9 in 4 of the first 17. The shipped tree does
+not use it: its acceptance allows one false declaration in 100 episodes.
 """
 
 from __future__ import annotations
@@ -90,6 +110,9 @@ class EnsembleDetector(StreamingSlipDetector):
             way); given exactly when ``envelope`` is.
         elsewhere_threshold: the flag threshold while the elsewhere members judge (None:
             the mean of their own ``threshold``, a weights file's calibrated one).
+        second_opinion: None, or the threshold at which the elsewhere members' probability
+            also flags a window inside the envelope (see the module docstring); needs an
+            envelope.
 
     Raises:
         ValueError: no members, a member without the streaming methods, an unknown
@@ -117,11 +140,16 @@ class EnsembleDetector(StreamingSlipDetector):
         Param("elsewhere_threshold", "float", "Probability at which a window judged by the "
               "elsewhere members is flagged; absent: the mean of their own thresholds.",
               default=None, minimum=0.01, maximum=0.99, blackboard=False),
+        Param("second_opinion", "float", "Inside the envelope, the elsewhere members also "
+              "flag a window when their probability reaches this (stricter) threshold; "
+              "absent: the members alone.", default=None, minimum=0.01, maximum=0.99,
+              blackboard=False),
     )
 
     def __init__(self, members: list[Any], combine: str = "mean", threshold: float = 0.5,
                  envelope: GraspEnvelope | dict[str, Any] | None = None,
-                 elsewhere: list[Any] | None = None, elsewhere_threshold: float | None = None):
+                 elsewhere: list[Any] | None = None, elsewhere_threshold: float | None = None,
+                 second_opinion: float | None = None):
         if not members:
             raise ValueError("an ensemble needs at least one member detector")
         elsewhere = list(elsewhere or [])
@@ -136,7 +164,8 @@ class EnsembleDetector(StreamingSlipDetector):
             raise ValueError(f"combine must be one of {', '.join(COMBINERS)}, got {combine!r}")
         if not 0.0 < threshold < 1.0:
             raise ValueError(f"threshold must be in (0, 1), got {threshold}")
-        problems = self.check({"envelope": envelope, "elsewhere": elsewhere})
+        problems = self.check({"envelope": envelope, "elsewhere": elsewhere,
+                               "second_opinion": second_opinion})
         if problems:
             raise ValueError(problems[0])
         if envelope is not None and not isinstance(envelope, GraspEnvelope):
@@ -153,16 +182,28 @@ class EnsembleDetector(StreamingSlipDetector):
         self.combine = combine
         self.threshold = float(threshold)
         self.elsewhere_threshold = elsewhere_threshold
+        if second_opinion is not None and not 0.0 < second_opinion < 1.0:
+            raise ValueError(f"second_opinion must be in (0, 1), got {second_opinion}")
+        self.second_opinion = None if second_opinion is None else float(second_opinion)
         #: The group judging the current grasp (one of :data:`GROUPS`); None while the first
         #: window of a grasp with an envelope fills.
         self.judging: str | None = None if envelope is not None else "members"
         self.quiet_state: tuple[float, float] | None = None
+        #: Why the current grasp is outside the envelope (a phrase), None inside it or
+        #: before its first window is full.
+        self.outside_because: str | None = None
         self._first: list[float] = []
-        self._groups = {"members": self.members, "elsewhere": self.elsewhere}
         # each group's latest outputs while streaming, one buffer per group (no array made
-        # per sample)
+        # per sample; made again when a group's list is replaced)
         self._latest = {group: np.empty(len(detectors))
                         for group, detectors in self._groups.items()}
+
+    @property
+    def _groups(self) -> dict[str, list[Any]]:
+        """Each group's detectors, read from :attr:`members` and :attr:`elsewhere` (so that
+        replacing either list, as a benchmark swapping in another detector does, takes
+        effect)."""
+        return {"members": self.members, "elsewhere": self.elsewhere}
 
     @classmethod
     def check(cls, params: dict[str, Any]) -> list[str]:
@@ -177,6 +218,9 @@ class EnsembleDetector(StreamingSlipDetector):
         if (envelope is None) != (not elsewhere):
             return ["an ensemble's envelope and its elsewhere members come together: the "
                     "members judge the grasps inside it, the elsewhere members the others"]
+        if params.get("second_opinion") is not None and envelope is None:
+            return ["an ensemble's second_opinion is the elsewhere members' inside the "
+                    "envelope: it needs an envelope and elsewhere members"]
         if envelope is not None and not isinstance(envelope, GraspEnvelope):
             try:
                 GraspEnvelope.from_mapping(envelope)
@@ -190,6 +234,7 @@ class EnsembleDetector(StreamingSlipDetector):
             member.reset()
         self._first = []
         self.quiet_state = None
+        self.outside_because = None
         self.judging = None if self.envelope is not None else "members"
 
     def update(self, force_n: float) -> float:
@@ -201,11 +246,16 @@ class EnsembleDetector(StreamingSlipDetector):
         """
         if self.judging is None:
             return self._calibrating(force_n)
+        if self.judging == "members" and self.second_opinion is not None:
+            return self._with_second_opinion(*(self._stream(g, force_n) for g in GROUPS))
         return self._stream(self.judging, force_n)
 
     def _stream(self, group: str, force_n: float) -> float:
+        detectors = self._groups[group]
         latest = self._latest[group]
-        for index, member in enumerate(self._groups[group]):
+        if latest.shape[0] != len(detectors):
+            latest = self._latest[group] = np.empty(len(detectors))
+        for index, member in enumerate(detectors):
             latest[index] = member.update(force_n)
         self._check(latest, group)
         if np.isnan(latest).any():
@@ -220,10 +270,25 @@ class EnsembleDetector(StreamingSlipDetector):
             return math.nan
         assert self.envelope is not None
         self.quiet_state = quiet_state(self._first)
-        inside = self.envelope.contains(*self.quiet_state)
+        self.outside_because = self.envelope.why_outside(self._first)
+        inside = self.outside_because is None
         self.judging = GROUPS[0] if inside else GROUPS[1]
         self._first = []
-        return outputs[0] if inside else outputs[1]
+        if not inside:
+            return outputs[1]
+        return outputs[0] if self.second_opinion is None \
+            else self._with_second_opinion(*outputs)
+
+    def _with_second_opinion(self, members: Any, elsewhere: Any) -> Any:
+        """Inside the envelope: the larger of the members' probability and the elsewhere
+        members', mapped piecewise linearly so that :attr:`second_opinion` falls on
+        :attr:`threshold` (scalars while streaming, arrays of windows in batch)."""
+        assert self.second_opinion is not None
+        t, s = self.threshold, self.second_opinion
+        mapped = np.where(np.asarray(elsewhere) <= s, np.asarray(elsewhere) * (t / s),
+                          t + (np.asarray(elsewhere) - s) * ((1.0 - t) / (1.0 - s)))
+        out = np.maximum(members, mapped)  # NaN (a window filling) stays NaN
+        return float(out) if np.ndim(out) == 0 else out
 
     @property
     def window_size(self) -> int:
@@ -249,6 +314,9 @@ class EnsembleDetector(StreamingSlipDetector):
         state picks, and which windows lie outside the envelope."""
         out = self._predicted("members", windows)
         outside = self._outside(windows)
+        if self.second_opinion is not None and (~outside).any():
+            out[~outside] = self._with_second_opinion(
+                out[~outside], self._predicted("elsewhere", windows[~outside]))
         if outside.any():
             out[outside] = self._predicted("elsewhere", windows[outside])
         return out, outside
@@ -297,7 +365,7 @@ class EnsembleDetector(StreamingSlipDetector):
         one)."""
         if self.envelope is None:
             return np.zeros(windows.shape[0], dtype=bool)
-        return np.array([not self.envelope.contains(*quiet_state(w)) for w in windows],
+        return np.array([not self.envelope.holds(w) for w in windows],
                         dtype=bool)
 
     def _combined(self, probabilities: np.ndarray, axis: int) -> Any:

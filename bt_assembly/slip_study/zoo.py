@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..slip.envelope import GraspEnvelope, measure_envelope, quiet_state
+from ..slip.envelope import GraspEnvelope, common_resolution, measure_envelope, quiet_state
 from ..slip.windows import WINDOW
 from .traces import SlipTrace
 
@@ -134,8 +134,9 @@ def traces_envelope(traces: Sequence[SlipTrace]) -> GraspEnvelope:
     Raises:
         UsageError: no trace has a full first window.
     """
-    states = [quiet_state(first) for first in map(first_window, traces)
-              if first.shape[0] == WINDOW and np.isfinite(first).all()]
-    if not states:
+    windows = [first for first in map(first_window, traces)
+               if first.shape[0] == WINDOW and np.isfinite(first).all()]
+    if not windows:
         raise UsageError("no trace has a full first window to measure an envelope on")
-    return measure_envelope(states)
+    return measure_envelope([quiet_state(first) for first in windows],
+                            resolution_n=common_resolution(windows))
