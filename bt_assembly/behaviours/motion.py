@@ -336,14 +336,29 @@ class Push(TaskBehaviour):
     object). A push after a long slip, whose block was pulled back in the fingers, then
     still reaches the object instead of ending short of it unnoticed.
 
+    With ``contact_lag_m`` it feels for the object by stall instead, without the load cell:
+    it moves along the direction (at most ``max_approach_m``) until the measured TCP (the
+    joint encoders' forward kinematics) lags the arm's commanded reference along the
+    direction by ``contact_lag_m`` more than it did at the start (a lead at the start counts
+    as none) for two samples in a row, then pushes ``distance_m`` from there. The servos are
+    stiff but not rigid: in free motion the TCP trails its command by at most about 1 mm
+    (the assembly dragging on the table), against the heavy object by about 4 mm (the grip
+    and the arm give until the object slides). The cue does not read the load cell, so a
+    drifting, stuck or missing reading cannot hide the contact (a drift of +1 N/s outruns
+    the firm grip's drop of about 1 N over 1.5 s at contact). Give one of ``contact_drop``
+    and ``contact_lag_m``.
+
     - RUNNING while moving; SUCCESS when the motion is done and settled.
-    - FAILURE when the goal is out of reach, the move times out, or (with ``contact_drop``)
-      no contact was felt within ``max_approach_m`` or there is no valid reading to feel with.
+    - FAILURE when the goal is out of reach, the move times out, or (with ``contact_drop``
+      or ``contact_lag_m``) no contact was felt within ``max_approach_m`` (the message gives
+      the cue and, for the stall, the largest lag seen), or (``contact_drop``) there is no
+      valid reading to feel with.
 
     .. code-block:: yaml
 
         - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}
         - push: {direction: [0, 1], contact_drop: 0.05, distance_m: 0.1}
+        - push: {direction: [0, 1], contact_lag_m: 0.002, distance_m: 0.11}
     """
 
     PARAMS = (
@@ -360,6 +375,10 @@ class Push(TaskBehaviour):
         Param("contact_drop", "float", "Feel for the object first: push until the load cell "
               "falls this share within 2 s, then distance_m from there (0: no).",
               default=0.0, minimum=0.0, maximum=0.9),
+        Param("contact_lag_m", "float", "Feel for the object first by stall: push until the "
+              "measured TCP lags its command along the direction by this much more than at "
+              "the start, then distance_m from there (0: no).", default=0.0, minimum=0.0,
+              maximum=0.05),
         Param("max_approach_m", "float", "The longest travel while feeling for contact.",
               default=0.2, minimum=0.005, maximum=0.5),
     )
@@ -373,8 +392,11 @@ class Push(TaskBehaviour):
     @staticmethod
     def check(params: dict[str, Any]) -> list[str]:
         problems = _check_direction(params, "direction")
-        if params.get("contact_drop") and params.get("start") == "last_goal":
-            problems.append("'contact_drop' counts distance_m from the contact, so it cannot "
+        cues = [name for name in ("contact_drop", "contact_lag_m") if params.get(name)]
+        if len(cues) > 1:
+            problems.append("give one of 'contact_drop' and 'contact_lag_m', not both")
+        if cues and params.get("start") == "last_goal":
+            problems.append(f"'{cues[0]}' counts distance_m from the contact, so it cannot "
                             "be combined with start: last_goal")
         return problems
 
@@ -382,7 +404,9 @@ class Push(TaskBehaviour):
         direction = unit_xy(self.param("direction"), "direction")
         along = np.array([direction[0], direction[1], 0.0])
         here, _ = self.reference()
-        if self.param("contact_drop") > 0:
+        if self.param("contact_lag_m") > 0:
+            contact, origin = self._stall_test(along), here
+        elif self.param("contact_drop") > 0:
             contact, origin = self._contact_test(), here
         else:
             contact, origin = None, self._start_point(here)
@@ -395,8 +419,8 @@ class Push(TaskBehaviour):
                         settle_s=0.0, label="feel for contact", until=contact)
             yield feel
             if not feel.stopped_early:
-                raise StepFailed(f"no contact felt within {approach:.2f} m: the load cell "
-                                 f"never fell {self.param('contact_drop'):.0%} within 2 s")
+                raise StepFailed(f"no contact felt within {approach:.2f} m: "
+                                 f"{self._not_felt()}")
             origin, _ = self.reference()
             felt = f"contact after {float(np.dot(origin - here, along)) * 1000:.0f} mm, "
         target = origin + self.param("distance_m") * along
@@ -420,6 +444,37 @@ class Push(TaskBehaviour):
             raise StepFailed(f"the blackboard key 'push_goal' is malformed: {goal!r}")
         origin[2] = here[2]
         return origin
+
+    def _not_felt(self) -> str:
+        """Why no contact was felt, for the failure message."""
+        if self.param("contact_lag_m") > 0:
+            return (f"the TCP never lagged its command by {self.param('contact_lag_m') * 1000:.1f}"
+                    f" mm (at most {self._most_lag_m * 1000:.1f} mm)")
+        return f"the load cell never fell {self.param('contact_drop'):.0%} within 2 s"
+
+    def _stall_test(self, along: np.ndarray) -> Any:
+        """``until`` for the feeling move, by stall: the measured TCP lagging the commanded
+        reference along ``along`` by ``contact_lag_m`` more than at the start, for two samples
+        in a row. Uses only what the arm knows: its joint encoders and its own command."""
+        world = self.world
+
+        def lag_m() -> float:
+            commanded = world.kinematics.forward(world.arm.q_ref)[0]
+            measured = world.tcp_pose()[0]
+            return float(np.dot(np.asarray(commanded) - np.asarray(measured), along))
+
+        # a TCP ahead of its command at the start (the arm just came the other way) is no
+        # credit: that lead relaxes as soon as the push moves
+        threshold, start_m, count = self.param("contact_lag_m"), max(lag_m(), 0.0), [0]
+        self._most_lag_m = 0.0
+
+        def contact(node: TaskBehaviour) -> bool:
+            lag = lag_m() - start_m
+            self._most_lag_m = max(self._most_lag_m, lag)
+            count[0] = count[0] + 1 if lag >= threshold else 0
+            return count[0] >= 2
+
+        return contact
 
     def _contact_test(self) -> Any:
         """``until`` for the feeling move: the reading ``contact_drop`` below the largest of
