@@ -298,6 +298,64 @@ def test_a_contact_push_needs_a_valid_reading(bench):
     assert node.feedback_message.startswith("no valid load-cell reading to feel for contact")
 
 
+def scripted_lag(world, lag_m, along=(1.0, 0.0, 0.0)):
+    """Make ``world``'s measured TCP trail its true pose by ``lag_m(t)`` m along ``along``
+    (t: seconds since now): the arm meeting a resistance its servos give way to."""
+    start, true_pose, along = world.time_s, world.tcp_pose, np.asarray(along)
+
+    def tcp_pose():
+        position, rotation = true_pose()
+        return position - lag_m(world.time_s - start) * along, rotation
+
+    world.tcp_pose = tcp_pose
+    return true_pose
+
+
+def test_a_stall_push_stops_feeling_when_the_tcp_lags_and_pushes_its_distance_from_there(
+        bench):
+    b = bench()
+    start = b.tcp()
+    # the TCP falls 4 mm behind its command over 0.5 s from 1 s on, as against the heavy
+    # object; the load cell (nothing held: about 0 N) is not read
+    true_pose = scripted_lag(b.world, lambda t: 0.004 * min(max(t - 1.0, 0.0) / 0.5, 1.0))
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, distance_m=0.03,
+                  speed_m_s=0.05, max_approach_m=0.1)
+    assert b.run(node) == Status.SUCCESS, node.feedback_message
+    travelled = true_pose()[0][0] - start[0]
+    contact_mm = float(node.feedback_message.split("contact after ")[1].split(" mm")[0])
+    assert 5 < contact_mm < 60  # stopped early, well short of 0.1 m
+    assert travelled == pytest.approx(contact_mm / 1000 + 0.03, abs=0.003)
+
+
+def test_a_stall_push_feels_no_lag_across_the_push_nor_a_lead(bench):
+    b = bench()
+    # 4 mm sideways and a TCP 4 mm ahead of its command are no stall along the push
+    scripted_lag(b.world, lambda t: 0.004 if t > 1.0 else 0.0, along=(0.0, 1.0, 0.0))
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, speed_m_s=0.05,
+                  max_approach_m=0.04)
+    assert b.run(node) == Status.FAILURE
+    b = bench()
+    scripted_lag(b.world, lambda t: -0.004 if t > 1.0 else 0.0)
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, speed_m_s=0.05,
+                  max_approach_m=0.04)
+    assert b.run(node) == Status.FAILURE
+    assert node.feedback_message.startswith("no contact felt within 0.04 m")
+
+
+def test_a_free_stall_push_feels_nothing_and_fails_with_the_largest_lag(bench):
+    b = bench()
+    start = b.tcp()
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, speed_m_s=0.05,
+                  max_approach_m=0.04)
+    assert b.run(node) == Status.FAILURE
+    message = node.feedback_message
+    assert message.startswith("no contact felt within 0.04 m: the TCP never lagged its "
+                              "command by 2.0 mm (at most "), message
+    # the servos' own tracking error in free motion is well under the threshold
+    assert float(message.split("at most ")[1].split(" mm")[0]) < 1.0
+    assert b.tcp()[0] - start[0] == pytest.approx(0.04, abs=0.002)
+
+
 # -- detect_blocks --------------------------------------------------------------------------
 
 
@@ -499,6 +557,15 @@ def test_back_off_reads_the_push_direction_only_without_a_direction(registry):
     with pytest.raises(TreeError, match="cannot be combined with start: last_goal"):
         load_tree_text(_tree("      - push: {}\n      - push: {contact_drop: 0.05, "
                              "start: last_goal}\n"), registry)
+    with pytest.raises(TreeError, match="'contact_lag_m' counts distance_m from the contact"):
+        load_tree_text(_tree("      - push: {}\n      - push: {contact_lag_m: 0.002, "
+                             "start: last_goal}\n"), registry)
+    with pytest.raises(TreeError, match="give one of 'contact_drop' and 'contact_lag_m'"):
+        load_tree_text(_tree("      - push: {contact_drop: 0.05, contact_lag_m: 0.002}\n"),
+                       registry)
+    with pytest.raises(TreeError, match="contact_lag_m"):
+        load_tree_text(_tree("      - push: {contact_lag_m: -0.001}\n"), registry)
+    load_tree_text(_tree("      - push: {contact_lag_m: 0.002, distance_m: 0.1}\n"), registry)
 
 
 def test_task_nodes_without_a_scene_fail_with_one_line(run_tree):
