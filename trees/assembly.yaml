@@ -73,9 +73,11 @@ subtrees:
         - regrip: {grip: firm}
         # the firm grip holds the push (bt-assembly eval trees/assembly_firm.yaml); the guard
         # stays out of it: its shear take-up at contact resembles a gentle grip's onset. The
-        # push feels for the heavy object first (the load cell drops 5 %), so it reaches it
-        # even when a long slip has pulled the block back in the fingers
-        - push: {name: finish_push, direction: [0, 1], contact_drop: 0.05, distance_m: 0.11,
+        # push feels for the heavy object first, so it reaches it even when a long slip has
+        # pulled the block back in the fingers: by stall (the arm's encoders trail its
+        # command by 2 mm more: about 1 mm in free motion, 4 mm against the object), not by
+        # the load cell, which a drifting or stuck reading would hide
+        - push: {name: finish_push, direction: [0, 1], contact_lag_m: 0.002, distance_m: 0.11,
                  speed_m_s: 0.03}
 
 root:
