@@ -10,11 +10,16 @@ guard (envelope, vote of 6 in 10, force-step and lost-grasp checks) is scored on
 held out: the guard's figure for a gripper it has never seen. Also counts how many of each
 domain's grasps the envelope gives to the task pair (on a task trace, fed from 2 s before
 its push, the first window is the grasp's ringing second, not the live guard's second before
-the push, so some go to the CNN here that the live guard gives to the pair).
+the push, so some go to the CNN here that the live guard gives to the pair). Each domain is
+scored twice: with the shipped envelope, and with its level-and-noise box alone (no
+``resolution_n``), which is what the load cell's grid adds. On the grasps that box gives the
+pair (``on_box_grasps``), the same grasps are also scored by the held-out CNN alone (under the
+tree's vote and checks) and by the guard with a ``second_opinion`` of 0.8 and 0.9: who is the
+better judge of another gripper's grasps that read like the task's.
 
     python bench/slip_routed_guard.py [--data data] [--traces 200] [--windows 10000]
 
-Writes ``bench/results/slip_routed_guard.json``; about 5 min on 2 cores.
+Writes ``bench/results/slip_routed_guard.json``; about 6 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from bt_assembly.slip.aggregators import make_aggregator
+from bt_assembly.slip.decision import GuardDecision
 from bt_assembly.slip_study.events import EventScore, run_decider, score_trace
 from bt_assembly.slip_study.transfer import train_guard
 from bt_assembly.slip_study.transfer_report import CONFIGS, event_cell, subsample
@@ -33,6 +40,14 @@ from bt_assembly.slip_study.tree_guards import tree_guard
 from bt_assembly.slip_study.zoo import load_zoo
 
 TREE = "trees/assembly.yaml"
+
+
+def _scored(decider, traces) -> dict:
+    """The event summary of one decider, reset at every trace, over ``traces``."""
+    total = EventScore()
+    for trace in traces:
+        total += score_trace(run_decider(decider, trace), trace)
+    return total.summary()
 
 
 def main() -> int:
@@ -61,17 +76,46 @@ def main() -> int:
         general = train_guard(config, others, seed=0, windows_per_domain=args.windows)
 
         # the tree's own guard, its elsewhere member swapped for the CNN trained here
-        decider, total, inside = shipped.make_decider(), EventScore(), 0
+        decider = shipped.make_decider()
         decider.detector.elsewhere = [general.streaming()]
         decider.detector.elsewhere_threshold = general.threshold
-        for trace in traces:
-            total += score_trace(run_decider(decider, trace), trace)
-            inside += decider.detector.judging == "members"
-        summary = total.summary()
-        summary.update(judged_by_task_pair=int(inside), threshold=round(general.threshold, 3))
-        results["domains"][held_out] = summary
-        print(f"{held_out:15} {event_cell(summary)}  (the task pair judged {inside} of "
-              f"{len(traces)} grasps)", flush=True)
+        envelope = decider.detector.envelope
+        on_box: list = []
+        for key, box in (("domains", envelope),
+                         ("box_only", replace(envelope, resolution_n=None))):
+            decider.detector.envelope = box
+            total, inside, pair = EventScore(), 0, EventScore()
+            for trace in traces:
+                score = score_trace(run_decider(decider, trace), trace)
+                total += score
+                if decider.detector.judging == "members":
+                    inside += 1
+                    if key == "box_only":
+                        on_box.append(trace)
+                        pair += score
+            summary = total.summary()
+            summary.update(judged_by_task_pair=int(inside),
+                           threshold=round(general.threshold, 3))
+            results.setdefault(key, {})[held_out] = summary
+            label = held_out if key == "domains" else "  (box only)"
+            print(f"{label:15} {event_cell(summary)}  (the task pair judged {inside} of "
+                  f"{len(traces)} grasps)", flush=True)
+        # the grasps the box gives the pair: the pair, the CNN alone, a second opinion
+        cnn_alone = GuardDecision(
+            general.streaming(),
+            make_aggregator(shipped.aggregator["name"], **shipped.aggregator["params"]),
+            lost_fraction=decider.lost_fraction, step_fraction=decider.step_fraction,
+            noise_multiple=decider.noise_multiple)
+        judges = {"pair": pair.summary(), "cnn": _scored(cnn_alone, on_box)}
+        decider.detector.envelope = replace(envelope, resolution_n=None)
+        for opinion in (0.8, 0.9):
+            decider.detector.second_opinion = max(opinion, general.threshold)
+            judges[f"second_opinion_{opinion}"] = _scored(decider, on_box)
+        decider.detector.second_opinion = None
+        results.setdefault("on_box_grasps", {})[held_out] = judges
+        for name, summary in judges.items():
+            print(f"  on the box's {len(on_box)} grasps, {name:18} {event_cell(summary)}",
+                  flush=True)
     results["wall_s"] = round(time.perf_counter() - started)
     out = Path(__file__).parent / "results" / "slip_routed_guard.json"
     out.write_text(json.dumps(results, indent=1) + "\n")

@@ -52,7 +52,7 @@ def test_slip_transfer_tables_are_the_committed_reports():
     section = README.split("### Slip detection across domains", 1)[1].split("\n## ", 1)[0]
     rows = [line for line in section.splitlines()
             if line.startswith("| `") and " / " in line and ("paper_" in line or "grasp_"
-                                                              in line or "trees/" in line
+                                                              in line or "| `assembly" in line
                                                               or "task_guard" in line)]
     assert len(rows) >= 16, "the README lost its transfer tables"
     assert [row for row in rows if row not in report] == []

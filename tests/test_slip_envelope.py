@@ -254,6 +254,8 @@ def test_the_grid_and_a_sets_common_resolution():
     quantized = [np.round((5.0 + 0.01 * rng.standard_normal(20)) / 0.005) * 0.005
                  for _ in range(10)]
     assert common_resolution(quantized) == 0.005
+    # as a set stored in 32-bit floats gives it (gaps of 0.0049992 N)
+    assert common_resolution([w.astype(np.float32) for w in quantized]) == 0.005
     assert on_grid(quantized[0], 0.005) and not on_grid(quantized[0], 0.01)
     # a 32-bit float of a quantized reading is still on its grid
     assert on_grid(np.float32(quantized[0]), 0.005)

@@ -148,6 +148,13 @@ def test_transfer_report_and_train_zoo(small_zoo, tmp_path):
     assert set(again["configs"]) == {"paper_svm", "grasp_cnn"}
     assert set(again["trees"]) == {"assembly_heuristic"}
     assert "kept from a run of" in (tmp_path / "out" / "transfer.md").read_text()
+    # the same tree re-scored under its path replaces its row, kept under its name
+    from bt_assembly.resources import resolve_tree
+
+    path = str(resolve_tree("assembly_heuristic"))
+    by_path = build_transfer_report(small_zoo, tmp_path / "out", configs=[], trees=[path],
+                                    windows_per_domain=400)
+    assert set(by_path["trees"]) == {path}
     other = build_transfer_report(small_zoo, tmp_path / "out", configs=[], trees=[],
                                   windows_per_domain=500)
     assert other["configs"] == {} and other["trees"] == {}  # other traces: nothing kept

@@ -49,7 +49,8 @@ domains) when it does not. The choice holds until the next reset (a new grasp):
 other gripper from the members' own: another gripper's grasp that reads like theirs is
 judged by specialists that miss many of its slips (on the slip domains' grasps that land
 inside the task pair's level-and-noise box, the pair declared 31-98 % of the slips, the
-cross-domain CNN, held out of the domain, 55-100 %). With ``second_opinion: P``, the elsewhere
+cross-domain CNN, held out of the domain, 55-100 %; the load cell's grid, ``resolution_n``,
+sends only another cell's grasps away). With ``second_opinion: P``, the elsewhere
 members also judge the grasps inside the envelope, beside the members, and a window is
 flagged when the members flag it *or* the elsewhere members' probability reaches ``P``, a
 threshold stricter than their own, so that they speak up on a slip they are sure of and stay
@@ -58,12 +59,12 @@ probability inside the envelope is then the larger of the members' and the elsew
 members' mapped so that ``P`` falls on :attr:`threshold` (piecewise linear, monotone): the
 tree's aggregator sees one flag per window, as before.
 
-It is a trade, measured (README, "Slip detection across domains"): on those foreign grasps,
-a second opinion at 0.8 raised the rig's slips declared from 54 to 92 % and the bursts' from
-71 to 86 %; on the task's own pushes (``trees/assembly.yaml`` with ``second_opinion: 0.8``,
-seeds 0-50) the CNN declared before the slip began in 27 of 51 episodes (all 51 succeeded,
-the declarations halved the latency), at 0.9 in 4 of the first 17. The shipped tree does
-not use it: its acceptance allows one false declaration in 100 episodes.
+It is a trade, measured (README, "Slip detection across domains"): on those foreign grasps, a
+second opinion at 0.8 raised the rig's slips declared from 54 to 92 % and the bursts' from 71
+to 88 % (``bench/slip_routed_guard.py``); on the task's own pushes (``trees/assembly.yaml``
+with ``second_opinion: 0.8``, seeds 0-50) the CNN declared before the slip began in 27 of 51
+episodes (all 51 succeeded; median latency 0.375 s against 0.625 s), at 0.9 in 4 of the first 17.
+The shipped tree does not use it: its acceptance allows one false declaration in 100 episodes.
 """
 
 from __future__ import annotations

@@ -11,16 +11,16 @@ changes). :class:`GraspEnvelope` is a box in those two numbers; an ensemble with
 (:class:`~bt_assembly.slip.ensemble.EnsembleDetector`) lets its members judge a grasp inside
 it and its ``elsewhere`` members every other grasp.
 
-The box alone cannot tell another gripper from the members' own when its grip and noise
-happen to be alike: on the slip zoo's grasp-model domains, 27-31 % of the grasps read like
-the task's and went to the task-trained pair, which declared 31-77 % of their slips where the
-cross-domain CNN declared 55-95 %. An envelope may therefore also hold the load cell's
-*resolution* (``resolution_n``): the members were trained on one cell, whose readings are
-multiples of its quantization step (the task's and the rig's cell: 5 mN). A grasp whose
-first window does not lie on that grid (a cell with another step, an unquantized stream, a
-chain that averages before it publishes) is read by another sensor chain, and the elsewhere
-members judge it. It identifies the sensor, not the mechanics: another gripper read by a cell
-of the same step still reaches the members.
+The box alone cannot tell another gripper from the members' own when its grip and noise happen
+to be alike: on the slip zoo's grasp-model domains, 27-31 % of the grasps read like the task's
+and went to the task-trained pair, which declared 31-77 % of their slips where the cross-domain
+CNN declared 55-95 % (``bench/slip_routed_guard.py``, ``on_box_grasps``). An envelope may
+therefore also hold the load cell's *resolution* (``resolution_n``): the members were trained
+on one cell, whose readings are multiples of its quantization step (the task's and the rig's
+cell: 5 mN). A grasp whose first window does not lie on that grid (a cell with another step, an
+unquantized stream, a chain that averages before it publishes) is read by another sensor chain,
+and the elsewhere members judge it. It identifies the sensor, not the mechanics: another
+gripper read by a cell of the same step still reaches the members.
 
 :func:`measure_envelope` measures a box from a set of grasps (``bt-assembly slip envelope
 DOMAIN DATA``): the smallest to the largest of each number over the grasps' calibration
@@ -85,9 +85,10 @@ def on_grid(readings: Any, resolution_n: float) -> bool:
 
 def common_resolution(windows: Iterable[Any]) -> float | None:
     """The quantization step every reading of ``windows`` is a multiple of: the smallest
-    change between two distinct readings of a window, when all the readings lie on its grid
-    (rounded to 6 significant digits); None for unquantized readings (or readings too coarse
-    to tell: a window of one repeated value)."""
+    change between two distinct readings of a window, rounded to 3 significant digits (a set
+    stored as 32-bit floats gives 0.0049992 for a 5 mN step), when all the readings lie on
+    its grid; None for unquantized readings (or readings too coarse to tell: a window of one
+    repeated value)."""
     gaps = []
     arrays = [np.asarray(w, dtype=float) for w in windows]
     for window in arrays:
@@ -96,7 +97,7 @@ def common_resolution(windows: Iterable[Any]) -> float | None:
             gaps.append(float(np.diff(distinct).min()))
     if not gaps:
         return None
-    step = float(f"{min(gaps):.6g}")
+    step = float(f"{min(gaps):.3g}")
     if not RESOLUTION_RANGE_N[0] <= step <= RESOLUTION_RANGE_N[1]:
         return None
     return step if all(on_grid(w, step) for w in arrays) else None

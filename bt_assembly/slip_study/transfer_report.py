@@ -147,6 +147,10 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
         shipped = tree_guard(tree)
         scores = {name: score_traces(shipped.make_decider, traces).summary()
                   for name, traces in zoo.items()}
+        # a kept row of the same tree file under another name (a path, a built-in name)
+        # is the tree before this score
+        for kept in [k for k in report["trees"] if k != tree and _same_tree(k, tree)]:
+            del report["trees"][kept]
         report["trees"][tree] = {"detector": shipped.detector, "aggregator": shipped.aggregator,
                                  "domains": scores}
         say(f"{tree}: scored")
@@ -156,6 +160,15 @@ def build_transfer_report(data_root: str | Path, out_dir: str | Path, *,
             for name, result in report["configs"][guard]["domains"].items()}
     _write(out_dir, report, started)
     return report
+
+
+def _same_tree(first: str, second: str) -> bool:
+    """Whether two tree arguments (paths or built-in names) name the same file."""
+    from ..resources import resolve_tree
+    try:
+        return resolve_tree(first).resolve() == resolve_tree(second).resolve()
+    except UsageError:
+        return False
 
 
 def _kept_rows(out_dir: str | Path, report: dict[str, Any]
