@@ -152,6 +152,9 @@ def test_a_tree_routes_its_guard_by_the_grasp(cell_registry, level, declared):
                  if e["kind"] == "grasp_envelope"]
     assert routed["data"]["judging"] == ("elsewhere" if declared else "members")
     assert routed["data"]["level_n"] == pytest.approx(level)
+    assert routed["data"]["outside_because"] == \
+        ("its level and noise lie outside the box" if declared else None)
+    assert ("(its level and noise lie outside the box)" in routed["message"]) == declared
 
 
 def test_elsewhere_members_are_validated_with_file_and_line(cell_registry):

@@ -218,12 +218,14 @@ class SlipGuard(Behaviour):
         self._judging_recorded = True
         level, noise = state
         why = getattr(self._detector, "outside_because", None)
-        where = "inside the members' envelope" if judging == "members" else \
-            f"outside the members' envelope ({why})" if why else "outside the members' envelope"
+        where = "inside the members' envelope"
+        if judging != "members":
+            where = "outside the members' envelope" + (f" ({why})" if why else "")
         self.context.record(self.path, "grasp_envelope",
                             f"the grasp reads {level:.2f} N with {noise:.3f} N of noise, "
                             f"{where}: judged by the {judging} detectors", judging=judging,
-                            level_n=round(level, 4), noise_n=round(noise, 5))
+                            level_n=round(level, 4), noise_n=round(noise, 5),
+                            outside_because=why)
 
     def _detector_fault(self, problem: str, probability: float) -> Status:
         """Fail safe on an invalid detector output: a ``detector_fault`` event naming the

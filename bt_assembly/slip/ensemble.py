@@ -271,7 +271,7 @@ class EnsembleDetector(StreamingSlipDetector):
             return math.nan
         assert self.envelope is not None
         self.quiet_state = quiet_state(self._first)
-        self.outside_because = self.envelope.why_outside(self._first)
+        self.outside_because = self.envelope.why_outside(self._first, self.quiet_state)
         inside = self.outside_because is None
         self.judging = GROUPS[0] if inside else GROUPS[1]
         self._first = []

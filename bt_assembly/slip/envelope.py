@@ -160,10 +160,11 @@ class GraspEnvelope:
         cell's grid."""
         return self.why_outside(first_window) is None
 
-    def why_outside(self, first_window: Any) -> str | None:
+    def why_outside(self, first_window: Any,
+                    state: tuple[float, float] | None = None) -> str | None:
         """Why the grasp of ``first_window`` is not one of the envelope's (a phrase), or None
-        when it is."""
-        if not self.contains(*quiet_state(first_window)):
+        when it is; ``state``: the window's :func:`quiet_state`, when the caller has it."""
+        if not self.contains(*(state or quiet_state(first_window))):
             return "its level and noise lie outside the box"
         if self.resolution_n is not None and not on_grid(first_window, self.resolution_n):
             return f"its readings are off the cell's {self.resolution_n * 1000:g} mN grid"

@@ -129,7 +129,8 @@ def first_window(trace: SlipTrace, window: int = WINDOW) -> np.ndarray:
 def traces_envelope(traces: Sequence[SlipTrace]) -> GraspEnvelope:
     """The envelope (:func:`~bt_assembly.slip.envelope.measure_envelope`) of the grasps of
     ``traces``, each read on the window its guard calibrates on (:func:`first_window`;
-    ``bt-assembly slip envelope``).
+    ``bt-assembly slip envelope``), with the load cell's step when all those readings share
+    one (:func:`~bt_assembly.slip.envelope.common_resolution`).
 
     Raises:
         UsageError: no trace has a full first window.
