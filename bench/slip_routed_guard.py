@@ -33,21 +33,13 @@ from pathlib import Path
 
 from bt_assembly.slip.aggregators import make_aggregator
 from bt_assembly.slip.decision import GuardDecision
-from bt_assembly.slip_study.events import EventScore, run_decider, score_trace
+from bt_assembly.slip_study.events import EventScore, run_decider, score_trace, score_traces
 from bt_assembly.slip_study.transfer import train_guard
 from bt_assembly.slip_study.transfer_report import CONFIGS, event_cell, subsample
 from bt_assembly.slip_study.tree_guards import tree_guard
 from bt_assembly.slip_study.zoo import load_zoo
 
 TREE = "trees/assembly.yaml"
-
-
-def _scored(decider, traces) -> dict:
-    """The event summary of one decider, reset at every trace, over ``traces``."""
-    total = EventScore()
-    for trace in traces:
-        total += score_trace(run_decider(decider, trace), trace)
-    return total.summary()
 
 
 def main() -> int:
@@ -106,11 +98,13 @@ def main() -> int:
             make_aggregator(shipped.aggregator["name"], **shipped.aggregator["params"]),
             lost_fraction=decider.lost_fraction, step_fraction=decider.step_fraction,
             noise_multiple=decider.noise_multiple)
-        judges = {"pair": pair.summary(), "cnn": _scored(cnn_alone, on_box)}
+        judges = {"pair": pair.summary(),
+                  "cnn": score_traces(lambda d=cnn_alone: d, on_box).summary()}
         decider.detector.envelope = replace(envelope, resolution_n=None)
         for opinion in (0.8, 0.9):
             decider.detector.second_opinion = max(opinion, general.threshold)
-            judges[f"second_opinion_{opinion}"] = _scored(decider, on_box)
+            judges[f"second_opinion_{opinion}"] = score_traces(lambda d=decider: d,
+                                                               on_box).summary()
         decider.detector.second_opinion = None
         results.setdefault("on_box_grasps", {})[held_out] = judges
         for name, summary in judges.items():

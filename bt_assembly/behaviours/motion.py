@@ -456,12 +456,8 @@ class Push(TaskBehaviour):
         """``until`` for the feeling move, by stall: the measured TCP lagging the commanded
         reference along ``along`` by ``contact_lag_m`` more than at the start, for two samples
         in a row. Uses only what the arm knows: its joint encoders and its own command."""
-        world = self.world
-
         def lag_m() -> float:
-            commanded = world.kinematics.forward(world.arm.q_ref)[0]
-            measured = world.tcp_pose()[0]
-            return float(np.dot(np.asarray(commanded) - np.asarray(measured), along))
+            return float(np.dot(self.reference()[0] - self.world.tcp_pose()[0], along))
 
         # a TCP ahead of its command at the start (the arm just came the other way) is no
         # credit: that lead relaxes as soon as the push moves

@@ -195,9 +195,8 @@ class EnsembleDetector(StreamingSlipDetector):
         self.outside_because: str | None = None
         self._first: list[float] = []
         # each group's latest outputs while streaming, one buffer per group (no array made
-        # per sample; made again when a group's list is replaced)
-        self._latest = {group: np.empty(len(detectors))
-                        for group, detectors in self._groups.items()}
+        # per sample; made on a group's first sample, again when its list is replaced)
+        self._latest: dict[str, np.ndarray] = {}
 
     @property
     def _groups(self) -> dict[str, list[Any]]:
@@ -253,8 +252,8 @@ class EnsembleDetector(StreamingSlipDetector):
 
     def _stream(self, group: str, force_n: float) -> float:
         detectors = self._groups[group]
-        latest = self._latest[group]
-        if latest.shape[0] != len(detectors):
+        latest = self._latest.get(group)
+        if latest is None or latest.shape[0] != len(detectors):
             latest = self._latest[group] = np.empty(len(detectors))
         for index, member in enumerate(detectors):
             latest[index] = member.update(force_n)
@@ -285,9 +284,8 @@ class EnsembleDetector(StreamingSlipDetector):
         members', mapped piecewise linearly so that :attr:`second_opinion` falls on
         :attr:`threshold` (scalars while streaming, arrays of windows in batch)."""
         assert self.second_opinion is not None
-        t, s = self.threshold, self.second_opinion
-        mapped = np.where(np.asarray(elsewhere) <= s, np.asarray(elsewhere) * (t / s),
-                          t + (np.asarray(elsewhere) - s) * ((1.0 - t) / (1.0 - s)))
+        t, s, p = self.threshold, self.second_opinion, np.asarray(elsewhere)
+        mapped = np.where(p <= s, p * (t / s), t + (p - s) * ((1.0 - t) / (1.0 - s)))
         out = np.maximum(members, mapped)  # NaN (a window filling) stays NaN
         return float(out) if np.ndim(out) == 0 else out
 
