@@ -112,10 +112,16 @@ slip-transfer: slip-data
 	$(BIN)/bt-assembly slip transfer --data data --out reports/slip --max-traces 200 \
 	  --windows 10000 --epochs 3
 
-# the 100-episode campaigns of the README's task table (the shipped tree, the paper's guard, the
-# two baselines): summaries and per-episode records in reports/campaigns/
+# the 100-episode campaigns of the README's task tables (the shipped tree, the paper's guard, the
+# two baselines; the shipped tree and the baselines again in the wide world): summaries and
+# per-episode records in reports/campaigns/, and what the wide campaign's failures drew
 campaigns: $(STAMP)
 	for t in assembly assembly_paper assembly_no_guard assembly_firm; do \
 	  $(BIN)/bt-assembly eval trees/$$t.yaml --episodes 100 --seed 0 --workers 2 \
 	    --out reports/campaigns/$$t --quiet || exit 1; \
 	done
+	for t in assembly assembly_no_guard assembly_firm; do \
+	  $(BIN)/bt-assembly eval trees/$$t.yaml --episodes 100 --seed 0 --workers 2 \
+	    --randomization wide --out reports/campaigns/$${t}_wide --quiet || exit 1; \
+	done
+	$(BIN)/python bench/wide_draws.py reports/campaigns/assembly_wide

@@ -31,10 +31,20 @@ from bt_assembly.slip_study.tree_guards import tree_guard
 
 RESULTS = Path(__file__).resolve().parent / "results" / "slip_guard.json"
 BUDGET_US = 100.0
+#: The task load cell's quantization step, in N (``trees/assembly.yaml``'s envelope
+#: ``resolution_n``): a stream off it is another cell's, judged by the zoo CNN.
+TASK_RESOLUTION_N = 0.005
+
+
+def on_grid(samples: np.ndarray, step_n: float) -> np.ndarray:
+    """``samples`` rounded to multiples of ``step_n``, as a quantizing load cell reads them."""
+    return np.round(samples / step_n) * step_n
 
 
 def time_decider(decider, samples: np.ndarray, skip: int) -> np.ndarray:
-    """Per-call wall times (s) of ``decider.update`` after ``skip`` samples."""
+    """Per-call wall times (s) of ``decider.update`` after ``skip`` samples (the decider is
+    reset first and left as the stream leaves it: an ensemble's ``judging`` says which of its
+    groups judged the grasp)."""
     decider.reset()
     update, clock = decider.update, time.perf_counter_ns
     spent = np.empty(len(samples))
@@ -55,8 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     samples = force_stream(skip + args.samples)
     # trees/assembly.yaml's guard routes a grasp by its first window: the 3 N stream is
     # outside its task pair's envelope (the zoo CNN judges it), the same stream at the task's
-    # 5.5 N grip with 0.03 N of noise inside it (the two LSTMs judge it)
-    task_grip = force_stream(skip + args.samples, noise_n=0.03) + 2.5
+    # 5.5 N grip with 0.03 N of noise, read on the task cell's 5 mN grid, inside it (the two
+    # LSTMs judge it; off the grid the CNN would)
+    task_grip = on_grid(force_stream(skip + args.samples, noise_n=0.03) + 2.5,
+                        TASK_RESOLUTION_N)
     guards = {"assembly (a 3 N grasp: the zoo CNN)": (tree_guard("assembly").make_decider,
                                                       samples),
               "assembly (a 5.5 N grasp: the two LSTMs)": (tree_guard("assembly").make_decider,
@@ -66,7 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         CnnDetector(weights="shipped:zoo"), VoteAggregator(window=5, threshold=3)), samples)
     rows = []
     for name, (make, stream) in guards.items():
-        rows.append({"guard": name, **summary(time_decider(make(), stream, skip))})
+        decider = make()
+        spent = time_decider(decider, stream, skip)
+        judged_by = getattr(decider.detector, "judging", None)
+        rows.append({"guard": name, **summary(spent),
+                     **({"judged_by": judged_by} if judged_by is not None else {})})
     result = {"load_average": load, "samples": args.samples, "budget_us": BUDGET_US,
               "torch_threads": torch.get_num_threads(), "guards": rows}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
@@ -74,8 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"guard decision per 20 Hz sample, {args.samples} samples, 1 torch thread, load "
           f"average {load} (budget {BUDGET_US:g} us)")
     for row in rows:
+        judged = f"  judged by {row['judged_by']}" if "judged_by" in row else ""
         print(f"{row['guard']:40s} median {row['median_us']:7.1f} us  p99 "
-              f"{row['p99_us']:7.1f} us  mean {row['mean_us']:7.1f} us")
+              f"{row['p99_us']:7.1f} us  mean {row['mean_us']:7.1f} us{judged}")
     return 0
 
 

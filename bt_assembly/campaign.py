@@ -133,6 +133,9 @@ class Campaign:
         push_target_m: the push criterion.
         faults: a fault matrix file (:mod:`bt_assembly.faults.matrix`), with ``scenario``.
         scenario: the matrix's scenario injected in every episode.
+        randomization: the scene's randomization profile for every episode
+            (:mod:`bt_assembly.sim.randomization`, ``eval --randomization``); None: the
+            tree's own.
     """
 
     tree: str
@@ -141,6 +144,7 @@ class Campaign:
     push_target_m: float = 0.04
     faults: str | None = None
     scenario: str | None = None
+    randomization: str | None = None
 
     @property
     def seeds(self) -> list[int]:
@@ -301,7 +305,7 @@ def _run_locked(campaign: Campaign, out: Path, header: dict[str, Any], workers: 
 
     options = {"push_target_m": campaign.push_target_m, "plugins": plugins,
                "faults": (str(Path(campaign.faults).resolve()), campaign.scenario)
-               if campaign.faults else None}
+               if campaign.faults else None, "randomization": campaign.randomization}
     if logs:
         (out / LOGS_DIR).mkdir(exist_ok=True)
         options["log_dir"] = str((out / LOGS_DIR).resolve())

@@ -53,7 +53,7 @@ IDENTITY = {
     "format": "record format", "tree_sha256": "tree file", "includes_sha256": "included files",
     "expanded_tree_sha256": "expanded tree", "seed": "first seed",
     "push_target_m": "push target", "faults_sha256": "fault matrix",
-    "scenario": "fault scenario", "plugins": "plugin versions",
+    "scenario": "fault scenario", "randomization": "randomization", "plugins": "plugin versions",
     "weights_sha256": "weights files",
 }
 #: The parameters, anywhere in a plugin's or a node's parameters, that name a file an

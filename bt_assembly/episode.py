@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -295,15 +295,43 @@ def _failure(records: list[dict[str, Any]]) -> tuple[str | None, str | None]:
     return failed, feedback.get(failed) if failed else None
 
 
+def with_randomization(spec: Any, profile: str) -> None:
+    """Give ``spec``'s scene the randomization ``profile`` (``eval --randomization``), in
+    place.
+
+    Raises:
+        UsageError: an unknown profile, a tree without a scene that takes a
+            ``randomization`` parameter, or a scene the tree fixes (``randomize: false``)
+            given a profile that draws.
+    """
+    from .sim.randomization import check_profile
+
+    try:
+        check_profile(profile)
+    except ValueError as error:
+        raise UsageError(f"--randomization: {error}") from None
+    scene = spec.scene
+    if scene is None or "randomization" not in scene.params:
+        raise UsageError(f"{spec.file}: --randomization needs a scene with a 'randomization' "
+                         f"parameter (the assembly scene)")
+    if profile != "nominal" and scene.params.get("randomize") is False:
+        raise UsageError(f"{spec.file}: --randomization {profile} draws on reset, but the "
+                         f"tree's scene sets randomize: false")
+    spec.scene = replace(scene, params={**scene.params, "randomization": profile})
+
+
 def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
                 max_ticks: int = 6000, plugins: str | None = None,
                 faults: tuple[str, str] | None = None,
-                log_path: str | Path | None = None) -> EpisodeResult:
+                log_path: str | Path | None = None,
+                randomization: str | None = None) -> EpisodeResult:
     """Run one seeded episode of ``tree`` and judge it (see the module docstring).
 
     Args:
         faults: ``(matrix file, scenario)``: inject that scenario's faults
             (:mod:`bt_assembly.faults.matrix`) in addition to the tree file's own.
+        randomization: the scene's randomization profile instead of the tree's
+            (:func:`with_randomization`).
         log_path: write the episode's run log there (``bt-assembly eval --logs``, what
             ``bt-assembly view`` opens from a campaign's page).
     """
@@ -315,6 +343,8 @@ def run_episode(tree: str | Path, seed: int, *, push_target_m: float = 0.04,
     started = time.perf_counter()
     registry = process_registry(plugins)
     spec = load_tree(tree, registry)
+    if randomization is not None:
+        with_randomization(spec, randomization)
     if faults is not None:
         matrix = cached_matrix(str(faults[0]), registry)
         spec.faults = [*spec.faults, *matrix.scenarios[faults[1]].faults]

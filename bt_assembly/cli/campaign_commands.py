@@ -14,6 +14,7 @@ from typing import Any
 from ..errors import UsageError
 from ..plugins import Registry
 from ..resources import resolve_tree
+from ..sim.randomization import PROFILES
 from ..tree.loader import load_tree
 from .args import chosen_registry, non_negative_int, positive_float, positive_int, write_text
 
@@ -29,8 +30,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
         if args.logs:
             raise UsageError("--logs writes a plain campaign's episode logs; it does not go "
                              "with --faults")
+        if args.randomization:
+            raise UsageError("--randomization runs a plain campaign; it does not go with "
+                             "--faults (the fault matrix's scenarios run on the tree's world)")
         return _eval_faults(args, tree, registry, spec)
-    campaign = Campaign(str(tree), args.seed, args.episodes, args.push_target_m)
+    if args.randomization:
+        from ..episode import with_randomization
+
+        with_randomization(spec, args.randomization)  # refused here, before any episode
+    campaign = Campaign(str(tree), args.seed, args.episodes, args.push_target_m,
+                        randomization=args.randomization)
     out, workers = _campaign_outputs(
         args, f"runs/eval-{Path(tree).stem}-s{args.seed}-n{args.episodes}")
     progress = None if args.quiet else ProgressBar(unit="episodes")
@@ -119,6 +128,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--faults", metavar="MATRIX",
                    help="a fault matrix: run every scenario on the same seeds and report "
                    "succeeded / failed safe / failed unsafe (trees/faults/matrix.yaml)")
+    p.add_argument("--randomization", choices=PROFILES, metavar="PROFILE",
+                   help="what each episode's reset draws, instead of the tree's scene "
+                   "setting: nominal, or wide (wider friction, the heavy object 1-5 kg and "
+                   "moved, block masses, lighting, camera mounting error, load-cell noise, "
+                   "offset and a late reading; bt_assembly/sim/randomization.py)")
     p.add_argument("--out", metavar="DIR", help="campaign folder (resumable; locked while a "
                    "campaign runs in it; records are never deleted)")
     p.add_argument("--overwrite", action="store_true",

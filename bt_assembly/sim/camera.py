@@ -10,6 +10,7 @@ MuJoCo camera looks along its -z axis with y up: the two differ by a rotation of
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -18,6 +19,10 @@ from ..protocols import CameraFrame
 from .physics import before_rendering
 
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
+
+#: A camera's displacement from its mount: an offset (x, y, z) in m and a rotation (a unit
+#: quaternion w, x, y, z), both in the camera's own MuJoCo frame.
+MountError = tuple[Sequence[float], Sequence[float]]
 
 
 def intrinsics(fovy_deg: float, width: int, height: int) -> np.ndarray:
@@ -55,12 +60,48 @@ class CameraRig:
         return self._renderers[key]
 
     def capture(self, data: mujoco.MjData, camera: str, width: int = 640, height: int = 480,
-                *, depth: bool = True) -> CameraFrame:
-        """An RGB-D frame of ``camera`` (depth in metres along the optical axis)."""
+                *, depth: bool = True, mount_error: MountError | None = None) -> CameraFrame:
+        """An RGB-D frame of ``camera`` (depth in metres along the optical axis).
+
+        Args:
+            mount_error: ``(offset, rotation)``: the camera sits this far from where the
+                scene mounts it, an offset (x, y, z) in m and a rotation (a unit quaternion
+                w, x, y, z), both in its own MuJoCo frame. The image is rendered from the
+                displaced camera and the frame's ``world_from_camera`` is the mount's
+                nominal pose: what a robot whose camera calibration is off by that much
+                believes. The model is left as it was.
+        """
         camera_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         if camera_id < 0:
             names = [self.model.camera(i).name for i in range(self.model.ncam)]
             raise ValueError(f"unknown camera '{camera}'; available: {', '.join(names)}")
+        believed = world_from_camera(data, camera_id)
+        if mount_error is None:
+            rgb, depth_m = self._render(data, camera_id, width, height, depth)
+        else:
+            model = self.model
+            position, rotation = model.cam_pos[camera_id].copy(), model.cam_quat[camera_id].copy()
+            offset, turn = mount_error
+            frame = np.empty(9)
+            mujoco.mju_quat2Mat(frame, rotation)
+            model.cam_pos[camera_id] = position + frame.reshape(3, 3) @ np.asarray(offset)
+            displaced = np.empty(4)
+            mujoco.mju_mulQuat(displaced, rotation, np.asarray(turn, dtype=float))
+            model.cam_quat[camera_id] = displaced
+            try:
+                mujoco.mj_camlight(model, data)
+                rgb, depth_m = self._render(data, camera_id, width, height, depth)
+            finally:
+                model.cam_pos[camera_id], model.cam_quat[camera_id] = position, rotation
+                mujoco.mj_camlight(model, data)
+        fovy = float(self.model.cam_fovy[camera_id])
+        return CameraFrame(rgb=rgb, depth_m=depth_m, intrinsics=intrinsics(fovy, width, height),
+                           world_from_camera=believed,
+                           meta={"camera": camera, "time_s": float(data.time)})
+
+    def _render(self, data: mujoco.MjData, camera_id: int, width: int, height: int,
+                depth: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The RGB image and (when ``depth``) the depth image of a camera as it is now."""
         renderer = self._renderer(width, height)
         renderer.update_scene(data, camera=camera_id)
         rgb = renderer.render().copy()
@@ -70,10 +111,7 @@ class CameraRig:
             renderer.update_scene(data, camera=camera_id)
             depth_m = renderer.render().astype(np.float32)
             renderer.disable_depth_rendering()
-        fovy = float(self.model.cam_fovy[camera_id])
-        return CameraFrame(rgb=rgb, depth_m=depth_m, intrinsics=intrinsics(fovy, width, height),
-                           world_from_camera=world_from_camera(data, camera_id),
-                           meta={"camera": camera, "time_s": float(data.time)})
+        return rgb, depth_m
 
     def close(self) -> None:
         for renderer in self._renderers.values():

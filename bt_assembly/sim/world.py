@@ -10,8 +10,14 @@ Task Description:
 Randomizations (``reset(seed)``, all drawn from ``numpy.random.default_rng(seed)``):
     - block positions and yaws: :func:`bt_assembly.sim.layout.sample_layout` (reachable,
       non-overlapping, connector ends free);
-    - with ``randomize`` on, within :data:`RANGES`: pad-block static friction (and the kinetic
-      one as a fraction of it), block-table and heavy-table friction, the heavy object's mass.
+    - with ``randomize`` on, within the ``randomization`` profile's ranges
+      (:mod:`bt_assembly.sim.randomization`; ``nominal``: :data:`RANGES`): pad-block static
+      friction (and the kinetic one as a fraction of it), block-table and heavy-table
+      friction, the heavy object's mass;
+    - with ``randomization: wide``, from a stream of its own: each block's mass, the heavy
+      object's place, the lighting, the wrist camera's mounting error (the vision is not
+      told), the load cell's noise and offset, and readings one 20 Hz sample late
+      (:class:`~bt_assembly.sim.randomization.WideDraw`).
 
 Success Conditions (ground truth, for tests and evaluation):
     black and blue latched (:meth:`AssemblyWorld.latched`) and the heavy object displaced by
@@ -44,7 +50,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +75,7 @@ from .layout import LayoutConfig, sample_layout
 from .load_cell import LoadCell, LoadCellConfig
 from .magnets import MagnetConfig, MagnetEvent, MagnetSystem
 from .physics import load_physics, physics_of
+from .randomization import NOMINAL_RANGES, PROFILES, WideDraw, draw_physics, draw_wide
 from .servo import ArmController
 
 BLOCKS = ("black", "blue", "red", "green")
@@ -84,15 +91,9 @@ GRIP_FORCE_CEILING_N = 20.0
 #: How many 20 Hz load-cell samples :meth:`AssemblyWorld.load_cell_history` keeps (10 s).
 HISTORY_SAMPLES = 200
 
-#: Randomization ranges (uniform) used by ``reset`` when ``randomize`` is on; the midpoints
-#: are the values used when it is off.
-RANGES: dict[str, tuple[float, float]] = {
-    "pad_mu_static": (0.55, 0.75),
-    "kinetic_ratio": (0.75, 0.9),  # mu_kinetic / mu_static, typical of rubber on PLA
-    "block_table_mu": (0.3, 0.5),
-    "heavy_table_mu": (0.27, 0.33),
-    "heavy_mass_kg": (2.6, 3.4),
-}
+#: Randomization ranges (uniform) used by ``reset`` when ``randomize`` is on, in the
+#: ``nominal`` profile; the midpoints are the values used when it is off.
+RANGES: dict[str, tuple[float, float]] = NOMINAL_RANGES
 
 #: The heavy object's footprint as a layout keep-out (center, half sizes, yaw), from the scene.
 HEAVY_KEEP_OUT = (0.45, 0.33, 0.1485, 0.105, 0.0)
@@ -115,11 +116,8 @@ class EpisodeParameters:
     heavy_table_mu: float
     heavy_mass_kg: float
     layout: dict[str, tuple[float, float, float]] = field(default_factory=dict)
-
-
-def _unit(rng: np.random.Generator | None, key: str) -> float:
-    low, high = RANGES[key]
-    return float(rng.uniform(low, high)) if rng is not None else (low + high) / 2
+    #: The ``wide`` profile's further draws (:meth:`WideDraw.as_dict`); None in ``nominal``.
+    wide: dict[str, Any] | None = None
 
 
 class AssemblyWorld:
@@ -132,7 +130,9 @@ class AssemblyWorld:
         physics_timestep_s: physics step; must divide the load cell's 4 ms period. 2 ms (the
             default) and 1 ms give the same scripted task within 0.1 mm of slip and 0.01 N of
             grip (measured); 1 ms costs twice the time.
-        randomize: draw friction and mass from :data:`RANGES` on reset (else midpoints).
+        randomize: draw friction and mass on reset (else the midpoints of :data:`RANGES`).
+        randomization: the profile the draws come from (``nominal``: :data:`RANGES`;
+            ``wide``: :mod:`bt_assembly.sim.randomization`); ``wide`` needs ``randomize``.
         heavy_mass_kg: fix the heavy object's mass instead of drawing it.
         load_cell_noise_n: the load cell's noise standard deviation.
         load_cell_bandwidth_hz: the load cell's first-order bandwidth.
@@ -156,6 +156,11 @@ class AssemblyWorld:
         Param("physics_timestep_s", "float", "Physics step; must divide 4 ms.", default=0.002,
               minimum=0.00025, maximum=0.004, blackboard=False),
         Param("randomize", "bool", "Randomize friction and mass on reset.", default=True,
+              blackboard=False),
+        Param("randomization", "str", "What reset draws: nominal (friction and the heavy "
+              "object's mass in their nominal ranges) or wide (wider ranges, block masses, "
+              "the heavy object's place, lighting, camera mounting error, load-cell noise, "
+              "offset and a late reading).", default="nominal", choices=PROFILES,
               blackboard=False),
         Param("heavy_mass_kg", "float", "Heavy object mass (drawn when null).", default=None,
               minimum=0.1, maximum=50.0, blackboard=False),
@@ -183,6 +188,10 @@ class AssemblyWorld:
 
     def __init__(self, mjcf_model: Any = None, **params: Any):
         self.params = _validated(self.PARAMS, params)
+        if self.params["randomization"] != "nominal" and not self.params["randomize"]:
+            raise UsageError(f"scene 'assembly': randomization "
+                             f"'{self.params['randomization']}' draws on reset; it needs "
+                             f"randomize: true")
         if mjcf_model is not None and self.params["scene_file"]:
             raise UsageError("scene 'assembly': give scene_file or an mjcf model, not both")
         dt = self.params["physics_timestep_s"]
@@ -212,12 +221,25 @@ class AssemblyWorld:
         self.magnets = MagnetSystem(
             self.model, [f"{b}_conn_{end}" for b in BLOCKS for end in "ab"],
             MagnetConfig(strength_n=self.params["magnet_strength_n"]))
-        self.load_cell = LoadCell(LoadCellConfig(
+        self._load_cell_config = LoadCellConfig(
             noise_std_n=self.params["load_cell_noise_n"],
             bandwidth_hz=self.params["load_cell_bandwidth_hz"],
-            offset_n=self.params["load_cell_offset_n"]))
+            offset_n=self.params["load_cell_offset_n"])
+        self.load_cell = LoadCell(self._load_cell_config)
         self.cameras = CameraRig(self.model)
         self._body = {b: self.model.body(b).id for b in (*BLOCKS, "heavy")}
+        # what a wide episode scales, as the scene has it
+        self._scene_mass = {b: (float(self.model.body_mass[i]),
+                                self.model.body_inertia[i].copy())
+                            for b, i in self._body.items() if b != "heavy"}
+        self._scene_light = (self.model.light_diffuse.copy(), self.model.light_specular.copy())
+        self._wrist_camera = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA,
+                                               CAMERA_ALIASES["wrist"])
+        self.wide: WideDraw | None = None
+        # the readings as the tree gets them: (time stamp, N), and those not yet passed on
+        self._reading: tuple[float, float] = (math.nan, math.nan)
+        self._late: deque[tuple[float, float]] = deque()
+        self._reading_delay = 0
         self._qpos_adr = {b: int(self.model.jnt_qposadr[self.model.body_jntadr[self._body[b]]])
                           for b in self._body}
         self._pad_geom_ids = np.array([self.model.geom(p).id for p in PADS])
@@ -254,18 +276,20 @@ class AssemblyWorld:
     def reset(self, seed: int) -> None:
         """Start an episode: lay out the blocks, draw the physics, home the arm, settle."""
         rng = np.random.default_rng(seed) if self.params["randomize"] else None
+        profile = self.params["randomization"]
         mujoco.mj_resetData(self.model, self.data)
-        mu_s = _unit(rng, "pad_mu_static")
-        episode = EpisodeParameters(
-            seed=seed,
-            pad_mu_static=mu_s,
-            pad_mu_kinetic=mu_s * _unit(rng, "kinetic_ratio"),
-            block_table_mu=_unit(rng, "block_table_mu"),
-            heavy_table_mu=_unit(rng, "heavy_table_mu"),
-            heavy_mass_kg=self.params["heavy_mass_kg"] or _unit(rng, "heavy_mass_kg"),
-        )
+        episode = EpisodeParameters(seed=seed, **draw_physics(rng, profile))
+        if self.params["heavy_mass_kg"]:  # the last draw: the others are the same without it
+            episode.heavy_mass_kg = self.params["heavy_mass_kg"]
+        self.wide = draw_wide(seed, BLOCKS) if profile == "wide" else None
+        if self.wide is not None:
+            episode.wide = self.wide.as_dict()
         self._set_physics(episode)  # first: mj_setConst overwrites data.qpos with qpos0
-        layout = sample_layout(list(BLOCKS), seed, LayoutConfig(keep_out=(HEAVY_KEEP_OUT,)))
+        keep_out = HEAVY_KEEP_OUT
+        if self.wide is not None:
+            keep_out = self._move_heavy(self.wide.heavy_offset_m)
+            self._light(self.wide.light_scale)
+        layout = sample_layout(list(BLOCKS), seed, LayoutConfig(keep_out=(keep_out,)))
         for placement in layout:
             adr = self._qpos_adr[placement.name]
             self.data.qpos[adr:adr + 3] = (placement.x_m, placement.y_m, 0.02)
@@ -278,7 +302,14 @@ class AssemblyWorld:
         self.gripper.reset(self.data)
         self.gripper.open()
         self.magnets.reset(self.data)
+        if self.wide is not None:
+            self.load_cell = LoadCell(replace(self._load_cell_config,
+                                              noise_std_n=self.wide.load_cell_noise_n,
+                                              offset_n=self.wide.load_cell_offset_n))
         self.load_cell.reset(seed)
+        self._reading_delay = self.wide.reading_delay_samples if self.wide is not None else 0
+        self._reading = (math.nan, math.nan)
+        self._late.clear()
         texture = FrictionTexture(self.params["pad_texture_amplitude"], seed)
         self._friction = {
             (pad, block): StaticKineticFriction(
@@ -301,6 +332,8 @@ class AssemblyWorld:
         self.gripper.reset(self.data)
         self.gripper.open()
         self.load_cell.reset(seed)
+        self._reading = (math.nan, math.nan)
+        self._late.clear()
         self.load_cell_samples = []
         self._load_cell_history.clear()
         self.peak_grip_force_n = 0.0
@@ -368,13 +401,15 @@ class AssemblyWorld:
         return self._left_pad_shear_n() / (self.episode.pad_mu_static * normal)
 
     def load_cell_n(self) -> float:
-        """The latest 20 Hz load-cell reading (N); NaN before the first one."""
-        return self.load_cell.output_n
+        """The latest 20 Hz load-cell reading (N) the tree has been given; NaN before the
+        first one (a ``wide`` episode's late readings arrive one sample after they were
+        taken)."""
+        return self._reading[1]
 
     def load_cell_sample(self) -> tuple[float, float]:
         """The latest 20 Hz load-cell sample as (its time stamp in s, the reading in N), NaN
         before the first: a reader sees a dropout as a time stamp that stops advancing."""
-        return self.load_cell.output_t_s, self.load_cell.output_n
+        return self._reading
 
     def load_cell_history(self, since_s: float) -> list[tuple[float, float]]:
         """The 20 Hz samples time-stamped after ``since_s`` as (time stamp, reading) pairs,
@@ -393,7 +428,11 @@ class AssemblyWorld:
             UsageError: for an unknown camera (the message lists the scene's cameras).
         """
         try:
-            frame = self.cameras.capture(self.data, CAMERA_ALIASES.get(name, name), width, height)
+            camera = CAMERA_ALIASES.get(name, name)
+            error = None
+            if self.wide is not None and camera == CAMERA_ALIASES["wrist"]:
+                error = (self.wide.camera_offset_m, self.wide.camera_rotation)
+            frame = self.cameras.capture(self.data, camera, width, height, mount_error=error)
         except ValueError as error:
             raise UsageError(str(error)) from None
         # ground truth travels with the frame for the ``oracle`` detector and for evaluation
@@ -482,7 +521,26 @@ class AssemblyWorld:
         scale = episode.heavy_mass_kg / model.body_mass[heavy]
         model.body_mass[heavy] = episode.heavy_mass_kg
         model.body_inertia[heavy] *= scale
+        if self.wide is not None:
+            for block, share in self.wide.block_mass_scale.items():
+                mass, inertia = self._scene_mass[block]
+                model.body_mass[self._body[block]] = mass * share
+                model.body_inertia[self._body[block]] = inertia * share
         mujoco.mj_setConst(model, self.data)
+
+    def _move_heavy(self, offset_m: tuple[float, float]) -> tuple[float, ...]:
+        """Displace the heavy object by ``offset_m`` (x, y) from the scene's place (after
+        ``mj_setConst``, which puts it back); its keep-out for the block layout."""
+        adr = self._qpos_adr["heavy"]
+        self.data.qpos[adr:adr + 2] += offset_m
+        x, y, *rest = HEAVY_KEEP_OUT
+        return (x + offset_m[0], y + offset_m[1], *rest)
+
+    def _light(self, share: float) -> None:
+        """Set the scene lights' diffuse and specular intensity to ``share`` of the scene's."""
+        diffuse, specular = self._scene_light
+        self.model.light_diffuse[:] = diffuse * share
+        self.model.light_specular[:] = specular * share
 
     def _run_steps(self, count: int) -> None:
         """Run ``count`` physics steps with the per-step work of the module docstring.
@@ -534,8 +592,14 @@ class AssemblyWorld:
                     cell.sample(force, steps * timestep)
                     if cell.new_output:
                         sample = (cell.output_t_s, cell.output_n)
-                        samples.append(sample)
-                        history.append(sample)
+                        if self._reading_delay:  # the driver passes on the one before
+                            self._late.append(sample)
+                            sample = (self._late.popleft()
+                                      if len(self._late) > self._reading_delay else None)
+                        if sample is not None:
+                            self._reading = sample
+                            samples.append(sample)
+                            history.append(sample)
         finally:
             self._steps = steps
         self._check_stable()
