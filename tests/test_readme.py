@@ -44,8 +44,9 @@ def test_readme_substitutions_file_runs(tmp_path):
 
 def test_slip_transfer_tables_are_the_committed_reports():
     """Every row of the README's leave-one-domain-out and shipped-trees tables is a row of
-    reports/slip/transfer.md, and every row of the task's campaign table (the shipped tree, the
-    paper's guard and the two baselines) agrees with its summary in reports/campaigns/."""
+    reports/slip/transfer.md, and every row of the task's campaign tables (the shipped tree, the
+    paper's guard and the two baselines; the shipped tree and the baselines in the wide world)
+    agrees with its summary in reports/campaigns/."""
     import json
 
     report = (REPO / "reports" / "slip" / "transfer.md").read_text(encoding="utf-8")
@@ -56,8 +57,11 @@ def test_slip_transfer_tables_are_the_committed_reports():
                                                               or "task_guard" in line)]
     assert len(rows) >= 16, "the README lost its transfer tables"
     assert [row for row in rows if row not in report] == []
-    for tree in ("assembly", "assembly_paper", "assembly_no_guard", "assembly_firm"):
+    for tree in ("assembly", "assembly_paper", "assembly_no_guard", "assembly_firm",
+                 "assembly_wide", "assembly_no_guard_wide", "assembly_firm_wide"):
         summary = json.loads((REPO / "reports" / "campaigns" / tree / "summary.json").read_text())
+        assert summary["campaign"].get("randomization") == (
+            "wide" if tree.endswith("_wide") else None), tree
         row = next(line for line in README.splitlines() if line.startswith(f"| `{tree}` ("))
         assert f"{summary['successes']} / {summary['episodes']}" in row
         assert f"| {summary['mean_grip_n']:.2f} / {summary['peak_grip_n']:.2f} N |" in row
