@@ -168,3 +168,19 @@ def test_a_wide_campaign_is_another_campaign(tmp_path):
     summary = run_campaign(Campaign(str(tree), seed=0, episodes=1, randomization="wide"),
                            tmp_path / "wide", workers=1)
     assert summary["campaign"]["randomization"] == "wide"
+
+
+
+def test_a_dm_env_agent_drives_the_wide_world():
+    from bt_assembly.environment import AssemblyEnvironment
+
+    env = AssemblyEnvironment(seed=3, scene_params={"randomization": "wide"})
+    timestep = env.reset()
+    assert env.world.wide == profiles.draw_wide(3, BLOCKS)
+    action = {key: spec.generate_value() for key, spec in env.action_spec().items()}
+    action["tcp_position"] = timestep.observation["tcp_position"]  # hold where it is
+    for _ in range(25):
+        timestep = env.step(action)
+    assert math.isfinite(float(timestep.observation["load_cell"]))
+    assert not timestep.last()
+    env.close()
