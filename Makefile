@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test test-slow fuzz lint bench docs schema pictures slip-data slip-weights slip-report \
-  slip-transfer campaigns clean
+  slip-transfer campaigns campaign-1000 clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -125,3 +125,12 @@ campaigns: $(STAMP)
 	    --randomization wide --out reports/campaigns/$${t}_wide --quiet || exit 1; \
 	done
 	$(BIN)/python bench/wide_draws.py reports/campaigns/assembly_wide
+
+# the shipped tree at 1,000 episodes (about 1 hour on 2 cores; seeds 0-99 are the campaign of
+# reports/campaigns/assembly, so a copy of its records is resumed from)
+campaign-1000: $(STAMP)
+	mkdir -p reports/campaigns/assembly_1000
+	test -s reports/campaigns/assembly_1000/episodes.jsonl || \
+	  cp reports/campaigns/assembly/episodes.jsonl reports/campaigns/assembly_1000/
+	$(BIN)/bt-assembly eval trees/assembly.yaml --episodes 1000 --seed 0 --workers 2 \
+	  --out reports/campaigns/assembly_1000 --quiet

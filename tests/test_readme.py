@@ -58,7 +58,8 @@ def test_slip_transfer_tables_are_the_committed_reports():
     assert len(rows) >= 16, "the README lost its transfer tables"
     assert [row for row in rows if row not in report] == []
     for tree in ("assembly", "assembly_paper", "assembly_no_guard", "assembly_firm",
-                 "assembly_wide", "assembly_no_guard_wide", "assembly_firm_wide"):
+                 "assembly_1000", "assembly_wide", "assembly_no_guard_wide",
+                 "assembly_firm_wide"):
         summary = json.loads((REPO / "reports" / "campaigns" / tree / "summary.json").read_text())
         assert summary["campaign"].get("randomization") == (
             "wide" if tree.endswith("_wide") else None), tree
