@@ -233,8 +233,6 @@ class AssemblyWorld:
                                 self.model.body_inertia[i].copy())
                             for b, i in self._body.items() if b != "heavy"}
         self._scene_light = (self.model.light_diffuse.copy(), self.model.light_specular.copy())
-        self._wrist_camera = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA,
-                                               CAMERA_ALIASES["wrist"])
         self.wide: WideDraw | None = None
         # the readings as the tree gets them: (time stamp, N), and those not yet passed on
         self._reading: tuple[float, float] = (math.nan, math.nan)
