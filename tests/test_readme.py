@@ -59,10 +59,10 @@ def test_slip_transfer_tables_are_the_committed_reports():
     assert [row for row in rows if row not in report] == []
     for tree in ("assembly", "assembly_paper", "assembly_no_guard", "assembly_firm",
                  "assembly_1000", "assembly_wide", "assembly_no_guard_wide",
-                 "assembly_firm_wide"):
+                 "assembly_firm_wide", "assembly_wide_1000"):
         summary = json.loads((REPO / "reports" / "campaigns" / tree / "summary.json").read_text())
         assert summary["campaign"].get("randomization") == (
-            "wide" if tree.endswith("_wide") else None), tree
+            "wide" if "_wide" in tree else None), tree
         row = next(line for line in README.splitlines() if line.startswith(f"| `{tree}` ("))
         assert f"{summary['successes']} / {summary['episodes']}" in row
         assert f"| {summary['mean_grip_n']:.2f} / {summary['peak_grip_n']:.2f} N |" in row
