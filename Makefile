@@ -126,11 +126,16 @@ campaigns: $(STAMP)
 	done
 	$(BIN)/python bench/wide_draws.py reports/campaigns/assembly_wide
 
-# the shipped tree at 1,000 episodes (about 1 hour on 2 cores; seeds 0-99 are the campaign of
-# reports/campaigns/assembly, so a copy of its records is resumed from)
+# the shipped tree at 1,000 episodes, in the nominal and the wide world (about 50 min each on 2
+# cores; seeds 0-99 are the 100-episode campaigns, so a copy of their records is resumed from)
 campaign-1000: $(STAMP)
-	mkdir -p reports/campaigns/assembly_1000
+	mkdir -p reports/campaigns/assembly_1000 reports/campaigns/assembly_wide_1000
 	test -s reports/campaigns/assembly_1000/episodes.jsonl || \
 	  cp reports/campaigns/assembly/episodes.jsonl reports/campaigns/assembly_1000/
+	test -s reports/campaigns/assembly_wide_1000/episodes.jsonl || \
+	  cp reports/campaigns/assembly_wide/episodes.jsonl reports/campaigns/assembly_wide_1000/
 	$(BIN)/bt-assembly eval trees/assembly.yaml --episodes 1000 --seed 0 --workers 2 \
 	  --out reports/campaigns/assembly_1000 --quiet
+	$(BIN)/bt-assembly eval trees/assembly.yaml --episodes 1000 --seed 0 --workers 2 \
+	  --randomization wide --out reports/campaigns/assembly_wide_1000 --quiet
+	$(BIN)/python bench/wide_draws.py reports/campaigns/assembly_wide_1000
