@@ -31,8 +31,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from bt_assembly.slip.aggregators import make_aggregator
-from bt_assembly.slip.decision import GuardDecision
 from bt_assembly.slip_study.events import EventScore, run_decider, score_trace, score_traces
 from bt_assembly.slip_study.transfer import train_guard
 from bt_assembly.slip_study.transfer_report import CONFIGS, event_cell, subsample
@@ -93,11 +91,8 @@ def main() -> int:
             print(f"{label:15} {event_cell(summary)}  (the task pair judged {inside} of "
                   f"{len(traces)} grasps)", flush=True)
         # the grasps the box gives the pair: the pair, the CNN alone, a second opinion
-        cnn_alone = GuardDecision(
-            general.streaming(),
-            make_aggregator(shipped.aggregator["name"], **shipped.aggregator["params"]),
-            lost_fraction=decider.lost_fraction, step_fraction=decider.step_fraction,
-            noise_multiple=decider.noise_multiple)
+        cnn_alone = shipped.make_decider()  # the tree's vote and checks, the CNN alone
+        cnn_alone.detector = general.streaming()
         judges = {"pair": pair.summary(),
                   "cnn": score_traces(lambda d=cnn_alone: d, on_box).summary()}
         decider.detector.envelope = replace(envelope, resolution_n=None)

@@ -38,17 +38,28 @@ def draws(seed: int) -> dict[str, object]:
             **draw_wide(seed, BLOCKS).as_dict()}
 
 
+def tally(episodes: list[dict], labels: list[str]) -> dict[str, dict[str, int]]:
+    """Episodes, successes and false declarations per label (one label an episode), in the
+    labels' first-seen order."""
+    out: dict[str, dict[str, int]] = {}
+    for episode, label in zip(episodes, labels, strict=True):
+        row = out.setdefault(label, {"episodes": 0, "succeeded": 0, "false_declarations": 0})
+        row["episodes"] += 1
+        row["succeeded"] += int(episode["success"])
+        row["false_declarations"] += episode["false_declarations"]
+    return out
+
+
 def by_bins(episodes: list[dict], values: list[float], edges: tuple[float, ...],
             unit: str) -> dict[str, dict[str, int]]:
-    """Episodes, successes and false declarations per bin of ``values``."""
-    out: dict[str, dict[str, int]] = {}
-    for low, high in pairwise(edges):
-        inside = [e for e, v in zip(episodes, values, strict=True) if low <= v < high or
-                  (high == edges[-1] and v == high)]
-        out[f"{low:g}-{high:g} {unit}"] = {
-            "episodes": len(inside), "succeeded": sum(e["success"] for e in inside),
-            "false_declarations": sum(e["false_declarations"] for e in inside)}
-    return out
+    """:func:`tally` per bin of ``values`` (the last bin holds its upper edge), every bin
+    listed in order, empty ones too."""
+    bins = [f"{low:g}-{high:g} {unit}" for low, high in pairwise(edges)]
+    labels = [bins[min(int(np.searchsorted(edges, v, side="right")) - 1, len(bins) - 1)]
+              for v in values]
+    counts = tally(episodes, labels)
+    empty = {"episodes": 0, "succeeded": 0, "false_declarations": 0}
+    return {label: counts.get(label, dict(empty)) for label in bins}
 
 
 def main() -> int:
@@ -77,13 +88,8 @@ def main() -> int:
                                  "kg"),
         "by_load_cell_noise": by_bins(episodes, [d["load_cell_noise_n"] for d in drawn],
                                       NOISE_BINS, "N"),
-        "by_late_reading": {
-            str(late): {"episodes": sum(1 for d in drawn
-                                        if d["reading_delay_samples"] == late),
-                        "succeeded": sum(e["success"] for e, d in zip(episodes, drawn,
-                                                                      strict=True)
-                                         if d["reading_delay_samples"] == late)}
-            for late in (0, 1)},
+        "by_late_reading": dict(sorted(tally(
+            episodes, [str(d["reading_delay_samples"]) for d in drawn]).items())),
         "heavy_friction_force_n": {"min": round(min(load), 2), "max": round(max(load), 2)},
     }
     (folder / "draws.json").write_text(json.dumps(result, indent=1) + "\n")

@@ -304,10 +304,8 @@ class AssemblyWorld:
             self.load_cell = LoadCell(replace(self._load_cell_config,
                                               noise_std_n=self.wide.load_cell_noise_n,
                                               offset_n=self.wide.load_cell_offset_n))
-        self.load_cell.reset(seed)
         self._reading_delay = self.wide.reading_delay_samples if self.wide is not None else 0
-        self._reading = (math.nan, math.nan)
-        self._late.clear()
+        self._restart_load_cell(seed)
         texture = FrictionTexture(self.params["pad_texture_amplitude"], seed)
         self._friction = {
             (pad, block): StaticKineticFriction(
@@ -322,20 +320,24 @@ class AssemblyWorld:
         self.episode = episode
         self._steps = 0
         self.events = []
-        self.load_cell_samples = []
         self._run_steps(round(0.2 / self.model.opt.timestep))  # let the blocks settle
         self.data.time = 0.0
         self._steps = 0
         self.arm.reset(self.data)  # the controllers' clocks start again from t = 0
         self.gripper.reset(self.data)
         self.gripper.open()
+        self._restart_load_cell(seed)
+        self.peak_grip_force_n = 0.0
+        self._heavy_start = self.data.xpos[self._body["heavy"]].copy()
+
+    def _restart_load_cell(self, seed: int) -> None:
+        """Reseed the load cell and forget every reading: the tree's, the late ones, the
+        period's and the history."""
         self.load_cell.reset(seed)
         self._reading = (math.nan, math.nan)
         self._late.clear()
         self.load_cell_samples = []
         self._load_cell_history.clear()
-        self.peak_grip_force_n = 0.0
-        self._heavy_start = self.data.xpos[self._body["heavy"]].copy()
 
     def step(self, period_s: float) -> None:
         """Advance by one control period (whole physics steps)."""
