@@ -15,7 +15,7 @@ from conftest import Recorder
 
 
 def run_guard(registry, readings, *, settled=True, aggregator="", max_ticks=60, stuck=0,
-              step=0.0):
+              step=0.0, step_samples=1):
     """Run a lone guard on scripted readings (noise-free, so stuck detection is off unless
     ``stuck`` is given; the scripted steps are the detector's cue, so the force-step check is
     off unless ``step`` is given)."""
@@ -27,7 +27,8 @@ plugins:
 {aggregator}
 blackboard: {{grasp_settled: {str(settled).lower()}}}
 root:
-  slip_guard: {{settle_ticks: 0, stuck_samples: {stuck}, step_fraction: {step}}}
+  slip_guard: {{settle_ticks: 0, stuck_samples: {stuck}, step_fraction: {step},
+               step_samples: {step_samples}}}
 """
     spec = load_tree_text(text, registry, file="guard.yaml")
     recorder = Recorder()
@@ -90,6 +91,29 @@ def test_steps_within_the_fraction_are_left_to_the_detector(cell_registry):
     assert run_guard(cell_registry, [2.0] * 10 + [2.5] * 30)[0].outcome == "TICK_LIMIT"
     _, events = run_guard(cell_registry, [2.0] * 10 + [1.5] * 30, step=0.22)
     assert [e["data"]["cause"] for e in events] == ["force_step"]
+
+
+def test_a_step_spread_over_samples_needs_step_samples(cell_registry):
+    # a rise of 0.15 N a sample on a 2 N grip: 7.5 % per sample, 22 % over three
+    readings = [2.0] * 10 + [2.15, 2.3, 2.45, 2.6] + [2.6] * 20
+    assert run_guard(cell_registry, readings, step=0.22)[0].outcome == "TICK_LIMIT"
+    result, events = run_guard(cell_registry, readings, step=0.22, step_samples=4)
+    assert result.outcome == "FAILURE"
+    (slip,) = events
+    assert slip["data"]["cause"] == "force_step"
+    assert slip["time_s"] == pytest.approx(12 * 0.05)  # 2.45 N, three samples after 2.00 N
+    assert "went from 2.00 to 2.45 N within 4 samples, more than 0.22" in slip["message"]
+    # two readings back do not see a rise that reaches 22 % only over three
+    assert run_guard(cell_registry, readings[:11] + [2.3, 2.45] + [2.45] * 20, step=0.22,
+                     step_samples=2)[0].outcome == "TICK_LIMIT"
+
+
+def test_step_samples_is_checked():
+    from bt_assembly.slip.decision import GuardDecision
+
+    for bad in (0, 21, 2.0, True):
+        with pytest.raises(ValueError, match="step_samples must be an integer in"):
+            GuardDecision(object(), object(), step_samples=bad)
 
 
 def test_inactive_without_a_settled_grasp(cell_registry):

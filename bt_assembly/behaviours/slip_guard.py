@@ -10,6 +10,7 @@ from py_trees.common import Access, Status
 from ..behaviour import Behaviour
 from ..slip.decision import GuardDecision
 from ..slip.detector import MAX_WINDOW_SIZE
+from ..slip.windows import WINDOW
 from ..vocabulary.params import Key, Param
 
 
@@ -29,10 +30,11 @@ class SlipGuard(Behaviour):
       and the samples seen since the grasp settled); when the grasp is lost, the reading
       falling under ``lost_fraction`` of the first one fed (a ``slip`` event with
       ``cause: grasp_lost``: a block yanked out of the fingers slips too fast for a window to
-      show it, the squeeze's disappearance does); when one reading differs from the one
-      before by more than ``step_fraction`` of the first (a ``slip`` event with ``cause:
-      force_step``: the step of a breakaway, when static friction gives way, is over before
-      a window's vote can follow it); or when the load-cell stream is invalid
+      show it, the squeeze's disappearance does); when one reading differs from one of the
+      ``step_samples`` before it by more than ``step_fraction`` of the first (a ``slip``
+      event with ``cause: force_step``: the step of a breakaway, when static friction gives
+      way, is over before a window's vote can follow it, and so is a short slip that
+      re-sticks after a few samples); or when the load-cell stream is invalid
       (a ``sensor_fault`` event, and its reason in ``sensor_fault``: a broken sensor is never
       read as "no slip"): a reading that is NaN, infinite or beyond ``max_force_n``; no new
       sample for ``max_sample_age_s`` (a dropout: the sample's time stamp stops advancing);
@@ -83,10 +85,15 @@ class SlipGuard(Behaviour):
             a noise-free simulated load cell needs 0).
         lost_fraction: a reading under this share of the first one fed is a lost grasp (0:
             never).
-        step_fraction: a change between consecutive readings beyond this share of the first
-            one fed is a slip (0: never). The default, 0.22, lies above every step of 494
-            recorded gentle pushes before their first slip (largest 0.20 of the grip) and
-            below the breakaways of the fast slips a tug causes.
+        step_fraction: a change from one of the last ``step_samples`` readings beyond this
+            share of the first one fed is a slip (0: never). The default, 0.22, lies above
+            every step of 494 recorded gentle pushes before their first slip (largest 0.20 of
+            the grip) and below the breakaways of the fast slips a tug causes.
+        step_samples: how many readings back the force step is measured (1, the default:
+            between consecutive readings). More catches a short slip whose fall or rise is
+            spread over a few samples and which re-sticks before the vote fills, and also
+            more grip changes and taps that are not slip: the README's slip section has
+            the trade-off measured on every slip domain.
         noise_multiple: the lost-grasp and force-step checks also need a change beyond this
             multiple of the grasp's reading noise, measured on its first window (0, the
             default: the fractions alone; :mod:`bt_assembly.slip.decision`).
@@ -117,9 +124,11 @@ class SlipGuard(Behaviour):
               "(0: never).", default=10, minimum=0, maximum=10_000),
         Param("lost_fraction", "float", "A reading under this share of the first one fed is "
               "a lost grasp (0: never).", default=0.3, minimum=0.0, maximum=1.0),
-        Param("step_fraction", "float", "A change between consecutive readings beyond this "
-              "share of the first one fed is a slip (0: never).", default=0.22, minimum=0.0,
-              maximum=10.0),
+        Param("step_fraction", "float", "A change from one of the last step_samples readings "
+              "beyond this share of the first one fed is a slip (0: never).", default=0.22,
+              minimum=0.0, maximum=10.0),
+        Param("step_samples", "int", "How many readings back the force step is measured "
+              "(1: between consecutive readings).", default=1, minimum=1, maximum=WINDOW),
         Param("noise_multiple", "float", "The lost-grasp and force-step checks also need a "
               "change beyond this multiple of the grasp's reading noise (0: the fractions "
               "alone).", default=0.0, minimum=0.0, maximum=1000.0),
@@ -164,6 +173,7 @@ class SlipGuard(Behaviour):
         self._decision = GuardDecision(self._detector, aggregator,
                                        lost_fraction=self.param("lost_fraction"),
                                        step_fraction=self.param("step_fraction"),
+                                       step_samples=self.param("step_samples"),
                                        noise_multiple=self.param("noise_multiple"))
         # a detector that routes grasps (an ensemble with an envelope) says whom it chose
         self._routes = getattr(self._detector, "envelope", None) is not None
@@ -329,7 +339,7 @@ class SlipGuard(Behaviour):
             self._write(math.nan, False, False, False)
             return Status.RUNNING
         decision = self._decision
-        first, previous = decision.reference_n is None, decision.previous_n
+        first = decision.reference_n is None
         cause = decision.check_force(force_n)
         if first:
             self._fill_from_history(world, t_s)
@@ -341,9 +351,12 @@ class SlipGuard(Behaviour):
             self._write(math.nan, False, True, True)
             return self._declare(message, cause="grasp_lost", force_n=force_n)
         if cause == "force_step":
-            message = (f"force step: the load cell went from {previous:.2f} to {force_n:.2f} N "
-                       f"in one sample, more than {self.param('step_fraction'):g} of the "
-                       f"{reference:.2f} N the guard started with")
+            span = self.param("step_samples")
+            within = "in one sample" if span == 1 else f"within {span} samples"
+            message = (f"force step: the load cell went from {decision.step_from_n:.2f} to "
+                       f"{force_n:.2f} N {within}, more than "
+                       f"{self.param('step_fraction'):g} of the {reference:.2f} N the guard "
+                       f"started with")
             self._write(math.nan, False, True, True)
             return self._declare(message, cause="force_step", force_n=force_n)
         if self._history_problem is not None:

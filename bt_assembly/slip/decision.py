@@ -11,8 +11,10 @@ Per sample, in this order (the first that holds declares slip):
 
 1. ``lost``: the reading is under ``lost_fraction`` of the first one fed since :meth:`reset`
    (the squeeze has gone: a block yanked out of the fingers);
-2. ``step``: the reading differs from the one before by more than ``step_fraction`` of the
-   first one (a breakaway's step, over before a window's vote can follow it);
+2. ``step``: the reading differs from one of the ``step_samples`` before it by more than
+   ``step_fraction`` of the first one (a breakaway's step, over before a window's vote can
+   follow it; with ``step_samples`` above 1 also a short slip's fall or rise spread over a
+   few samples, which re-sticks before the vote fills);
 3. ``detector``: the detector's output (its flag, or its probability for an aggregator whose
    ``INPUT`` is ``probability``) makes the aggregator declare slip.
 
@@ -31,6 +33,7 @@ one about every half hour at 20 Hz.
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 from ..protocols import PROBABILITY, aggregator_input, slip_flag
@@ -49,13 +52,18 @@ class GuardDecision:
         aggregator: a :class:`bt_assembly.protocols.SlipAggregator`.
         lost_fraction: a reading under this share of the first one fed is a lost grasp (0:
             never).
-        step_fraction: a change between consecutive readings beyond this share of the first
-            one fed is a slip (0: never).
+        step_fraction: a change beyond this share of the first reading fed, from one of the
+            ``step_samples`` readings before, is a slip (0: never).
+        step_samples: how many readings back a step is measured (1: between consecutive
+            readings).
         noise_multiple: the checks also need a change beyond this multiple of the grasp's
             reading noise (0: the fractions alone).
 
     Attributes:
         reference_n: the first reading fed since :meth:`reset` (None before it).
+        previous_n: the latest reading checked (None before one).
+        step_from_n: the reading the latest force step was measured from (None when the
+            latest check found no step).
         noise_n: the grasp's reading noise, once its first window is seen (None before; always
             None without a ``noise_multiple``).
         probability: the detector's latest output (NaN while its window fills, or when a
@@ -65,21 +73,29 @@ class GuardDecision:
     """
 
     def __init__(self, detector: Any, aggregator: Any, *, lost_fraction: float = 0.0,
-                 step_fraction: float = 0.0, noise_multiple: float = 0.0):
+                 step_fraction: float = 0.0, noise_multiple: float = 0.0,
+                 step_samples: int = 1):
         for name, value in (("lost_fraction", lost_fraction), ("step_fraction", step_fraction),
                             ("noise_multiple", noise_multiple)):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if isinstance(step_samples, bool) or not isinstance(step_samples, int) \
+                or not 1 <= step_samples <= WINDOW:
+            raise ValueError(f"step_samples must be an integer in [1, {WINDOW}], got "
+                             f"{step_samples!r}")
         self.detector = detector
         self.aggregator = aggregator
         self.lost_fraction = float(lost_fraction)
         self.step_fraction = float(step_fraction)
         self.noise_multiple = float(noise_multiple)
+        self.step_samples = step_samples
         self.noise_n: float | None = None
         self._quiet: list[float] = []
         self._feeds_probability = aggregator_input(aggregator) == PROBABILITY
         self.reference_n: float | None = None
         self.previous_n: float | None = None
+        self.step_from_n: float | None = None
+        self._recent: deque[float] = deque(maxlen=step_samples)
         self.probability = math.nan
         self.flag = False
         self.cause: str | None = None
@@ -90,6 +106,8 @@ class GuardDecision:
         self.aggregator.reset()
         self.reference_n = None
         self.previous_n = None
+        self.step_from_n = None
+        self._recent.clear()
         self.noise_n = None
         self._quiet = []
         self.probability = math.nan
@@ -127,11 +145,16 @@ class GuardDecision:
         if force_n < self.lost_fraction * self.reference_n \
                 and self.reference_n - force_n > floor:
             return "grasp_lost"
-        previous, self.previous_n = self.previous_n, force_n
+        self.previous_n = force_n
         step = self.step_fraction * self.reference_n
-        if step > 0 and previous is not None and abs(force_n - previous) > max(step, floor):
-            return "force_step"
-        return None
+        recent, self.step_from_n = self._recent, None
+        if step > 0 and recent:
+            # the reading of the last few farthest from this one: a step spread over samples
+            farthest = max(recent, key=lambda before: abs(force_n - before))
+            if abs(force_n - farthest) > max(step, floor):
+                self.step_from_n = farthest
+        recent.append(force_n)
+        return "force_step" if self.step_from_n is not None else None
 
     def aggregate(self, probability: float) -> bool:
         """Feed the aggregator one detector output; whether it declares slip."""

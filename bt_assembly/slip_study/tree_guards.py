@@ -79,6 +79,7 @@ def tree_guard(path: str | Path) -> TreeGuard:
         return GuardDecision(instantiate_plugin(registry, choice), make_aggregator(),
                              lost_fraction=params["lost_fraction"],
                              step_fraction=params["step_fraction"],
+                             step_samples=params["step_samples"],
                              noise_multiple=params["noise_multiple"])
 
     shown = make_aggregator()
