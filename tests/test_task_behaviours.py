@@ -356,6 +356,50 @@ def test_a_free_stall_push_feels_nothing_and_fails_with_the_largest_lag(bench):
     assert b.tcp()[0] - start[0] == pytest.approx(0.04, abs=0.002)
 
 
+def stall_then(after):
+    """A lag that builds to 4 mm over 0.1 s from 1 s on (contact), then ``after(t)`` more."""
+    return lambda t: 0.004 * min(max(t - 1.0, 0.0) / 0.1, 1.0) + (after(t) if t > 1.1 else 0.0)
+
+
+def test_a_push_whose_lag_holds_still_after_contact_pushed_the_object(bench):
+    b = bench()
+    scripted_lag(b.world, stall_then(lambda t: 0.0005 * math.sin(t)))  # a slow wander
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, distance_m=0.06,
+                  speed_m_s=0.03, max_lag_jitter_m=0.00023)
+    assert b.run(node) == Status.SUCCESS, node.feedback_message
+
+
+def test_a_push_whose_lag_jerks_after_contact_slid_in_the_fingers_and_fails(bench):
+    b = bench()
+    # stick-slip: the lag jumps 0.6 mm and back every other sample (20 Hz ticks)
+    scripted_lag(b.world, stall_then(lambda t: 0.0006 * (round(t / 0.05) % 2)))
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, distance_m=0.06,
+                  speed_m_s=0.03, max_lag_jitter_m=0.00023)
+    assert b.run(node) == Status.FAILURE
+    message = node.feedback_message
+    assert message.startswith("the block slid in the fingers instead of pushing: the arm's "
+                              "lag jittered "), message
+    assert "more than 0.23 mm; the heavy object needs a firmer grip" in message
+    jitter_mm = float(message.split("jittered ")[1].split(" mm")[0])
+    assert 0.4 < jitter_mm < 0.7
+    # the same stream without the check is a push like any other
+    b = bench()
+    scripted_lag(b.world, stall_then(lambda t: 0.0006 * (round(t / 0.05) % 2)))
+    node = b.node(Push, direction=[1.0, 0.0], contact_lag_m=0.002, distance_m=0.06,
+                  speed_m_s=0.03)
+    assert b.run(node) == Status.SUCCESS
+
+
+def test_the_lag_jitter_check_needs_a_contact_cue(registry):
+    text = """
+version: 1
+scene: {name: assembly}
+root: {push: {max_lag_jitter_m: 0.0002}}
+"""
+    with pytest.raises(TreeError, match="'max_lag_jitter_m' watches the push after contact"):
+        load_tree_text(text, registry, file="push.yaml")
+
+
 # -- detect_blocks --------------------------------------------------------------------------
 
 

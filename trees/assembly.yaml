@@ -76,9 +76,12 @@ subtrees:
         # push feels for the heavy object first, so it reaches it even when a long slip has
         # pulled the block back in the fingers: by stall (the arm's encoders trail its
         # command by 2 mm more: about 1 mm in free motion, 4 mm against the object), not by
-        # the load cell, which a drifting or stuck reading would hide
+        # the load cell, which a drifting or stuck reading would hide. A heavy object the firm
+        # grip cannot move (the wide world draws up to 5 kg) lets the block slide through the
+        # fingers instead, stick-slipping on the pads: the arm's lag then jerks from sample to
+        # sample, and the push fails with that reason rather than ending as if pushed
         - push: {name: finish_push, direction: [0, 1], contact_lag_m: 0.002, distance_m: 0.11,
-                 speed_m_s: 0.03}
+                 speed_m_s: 0.03, max_lag_jitter_m: 0.00023}
 
 root:
   sequence:

@@ -348,17 +348,31 @@ class Push(TaskBehaviour):
     the firm grip's drop of about 1 N over 1.5 s at contact). Give one of ``contact_drop``
     and ``contact_lag_m``.
 
+    With ``max_lag_jitter_m`` (and a contact cue) the push also tells pushing the object from
+    sliding along the block: after contact it follows the same lag, sample by sample, and
+    fails when the RMS of its change from one sample to the next exceeds
+    ``max_lag_jitter_m``. A block that pushes the object loads the arm steadily and the lag
+    holds still (at most 0.09 mm a sample over 40 finishing pushes of the nominal world, at
+    most 0.22 mm over 79 of the wide world that moved the heavy object 4 cm, where a heavy
+    one moves in jerks too); a block that slides through the fingers sticks and slips on the
+    pads, and the arm's load, and so its lag, jerks with every slip (0.19-0.32 mm over 25
+    wide-world pushes that left the heavy object short of 4 cm, 18 of them above 0.23 mm). A
+    heavy object beyond the grip then fails the push with that reason instead of ending it as
+    if pushed. Like the stall, the cue reads only the arm's encoders and command.
+
     - RUNNING while moving; SUCCESS when the motion is done and settled.
     - FAILURE when the goal is out of reach, the move times out, or (with ``contact_drop``
       or ``contact_lag_m``) no contact was felt within ``max_approach_m`` (the message gives
       the cue and, for the stall, the largest lag seen), or (``contact_drop``) there is no
-      valid reading to feel with.
+      valid reading to feel with, or (``max_lag_jitter_m``) the lag jittered beyond it after
+      contact (the block slid in the fingers).
 
     .. code-block:: yaml
 
         - push: {direction: [0, 1], distance_m: 0.11, speed_m_s: 0.03}
         - push: {direction: [0, 1], contact_drop: 0.05, distance_m: 0.1}
         - push: {direction: [0, 1], contact_lag_m: 0.002, distance_m: 0.11}
+        - push: {direction: [0, 1], contact_lag_m: 0.002, max_lag_jitter_m: 0.00023}
     """
 
     PARAMS = (
@@ -381,6 +395,10 @@ class Push(TaskBehaviour):
               maximum=0.05),
         Param("max_approach_m", "float", "The longest travel while feeling for contact.",
               default=0.2, minimum=0.005, maximum=0.5),
+        Param("max_lag_jitter_m", "float", "Fail when, after contact, the RMS change per "
+              "sample of the TCP's lag behind its command exceeds this: the block slid in the "
+              "fingers instead of pushing (0: no check).", default=0.0, minimum=0.0,
+              maximum=0.01),
     )
     READS = (KeyWhen("push_goal", "The previous push's goal.", param="start",
                      equals="last_goal"),)
@@ -395,6 +413,9 @@ class Push(TaskBehaviour):
         cues = [name for name in ("contact_drop", "contact_lag_m") if params.get(name)]
         if len(cues) > 1:
             problems.append("give one of 'contact_drop' and 'contact_lag_m', not both")
+        if params.get("max_lag_jitter_m") and not cues:
+            problems.append("'max_lag_jitter_m' watches the push after contact: give "
+                            "'contact_lag_m' or 'contact_drop' too")
         if cues and params.get("start") == "last_goal":
             problems.append(f"'{cues[0]}' counts distance_m from the contact, so it cannot "
                             "be combined with start: last_goal")
@@ -425,8 +446,12 @@ class Push(TaskBehaviour):
             felt = f"contact after {float(np.dot(origin - here, along)) * 1000:.0f} mm, "
         target = origin + self.param("distance_m") * along
         self.write("push_goal", [round(float(v), 6) for v in target])
+        lags: list[float] = []
+        watch = self._lag_watch(along, lags) if self.param("max_lag_jitter_m") > 0 else None
         yield Move(target, None, speed_m_s=self.param("speed_m_s"),
-                   settle_s=self.param("settle_s"), label="push")
+                   settle_s=self.param("settle_s"), label="push", until=watch)
+        if watch is not None:
+            self._check_jitter(lags)
         moved = self.world.heavy_displacement_m() - self._heavy_before
         self.feedback_message = f"pushed; {felt}heavy object moved {moved * 1000:.0f} mm"
 
@@ -456,21 +481,45 @@ class Push(TaskBehaviour):
         """``until`` for the feeling move, by stall: the measured TCP lagging the commanded
         reference along ``along`` by ``contact_lag_m`` more than at the start, for two samples
         in a row. Uses only what the arm knows: its joint encoders and its own command."""
-        def lag_m() -> float:
-            return float(np.dot(self.reference()[0] - self.world.tcp_pose()[0], along))
-
         # a TCP ahead of its command at the start (the arm just came the other way) is no
         # credit: that lead relaxes as soon as the push moves
-        threshold, start_m, count = self.param("contact_lag_m"), max(lag_m(), 0.0), [0]
+        threshold, start_m, count = self.param("contact_lag_m"), max(self._lag_m(along), 0.0), [0]
         self._most_lag_m = 0.0
 
         def contact(node: TaskBehaviour) -> bool:
-            lag = lag_m() - start_m
+            lag = self._lag_m(along) - start_m
             self._most_lag_m = max(self._most_lag_m, lag)
             count[0] = count[0] + 1 if lag >= threshold else 0
             return count[0] >= 2
 
         return contact
+
+    def _lag_m(self, along: np.ndarray) -> float:
+        """How far the measured TCP trails the arm's commanded reference along ``along``."""
+        return float(np.dot(self.reference()[0] - self.world.tcp_pose()[0], along))
+
+    def _lag_watch(self, along: np.ndarray, lags: list[float]) -> Any:
+        """``until`` for the push after contact that never stops it: it records the lag of
+        every tick of the motion into ``lags``."""
+        def watch(node: TaskBehaviour) -> bool:
+            lags.append(self._lag_m(along))
+            return False
+
+        return watch
+
+    def _check_jitter(self, lags: list[float]) -> None:
+        """Fail when the lag's change per sample, RMS over the push, exceeds
+        ``max_lag_jitter_m`` (the block slid in the fingers; the class docstring)."""
+        if len(lags) < 3:
+            return
+        jitter = float(np.sqrt(np.mean(np.square(np.diff(lags)))))
+        limit = self.param("max_lag_jitter_m")
+        if jitter > limit:
+            raise StepFailed(
+                f"the block slid in the fingers instead of pushing: the arm's lag jittered "
+                f"{jitter * 1000:.2f} mm a sample (RMS over {len(lags)} samples), more than "
+                f"{limit * 1000:.2f} mm; the heavy object needs a firmer grip than this one",
+                lag_jitter_m=round(jitter, 6))
 
     def _contact_test(self) -> Any:
         """``until`` for the feeling move: the reading ``contact_drop`` below the largest of
