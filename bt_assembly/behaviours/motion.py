@@ -352,8 +352,8 @@ class Push(TaskBehaviour):
     sliding along the block: after contact it follows the same lag, sample by sample, and
     fails when the RMS of its change from one sample to the next exceeds
     ``max_lag_jitter_m``. A block that pushes the object loads the arm steadily and the lag
-    holds still (at most 0.09 mm a sample over 40 finishing pushes of the nominal world, at
-    most 0.22 mm over 79 of the wide world that moved the heavy object 4 cm, where a heavy
+    holds still (at most 0.15 mm a sample over 40 finishing pushes of the nominal world, at
+    most 0.22 mm over 93 of the wide world that moved the heavy object 4 cm, where a heavy
     one moves in jerks too); a block that slides through the fingers sticks and slips on the
     pads, and the arm's load, and so its lag, jerks with every slip (0.19-0.32 mm over 25
     wide-world pushes that left the heavy object short of 4 cm, 18 of them above 0.23 mm). A
