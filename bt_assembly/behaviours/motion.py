@@ -352,11 +352,12 @@ class Push(TaskBehaviour):
     sliding along the block: after contact it follows the same lag, sample by sample, and
     fails when the RMS of its change from one sample to the next exceeds
     ``max_lag_jitter_m``. A block that pushes the object loads the arm steadily and the lag
-    holds still (at most 0.15 mm a sample over 40 finishing pushes of the nominal world, at
-    most 0.22 mm over 93 of the wide world that moved the heavy object 4 cm, where a heavy
-    one moves in jerks too); a block that slides through the fingers sticks and slips on the
-    pads, and the arm's load, and so its lag, jerks with every slip (0.19-0.32 mm over 25
-    wide-world pushes that left the heavy object short of 4 cm, 18 of them above 0.23 mm). A
+    holds still (at most 0.09 mm a sample over 20 finishing pushes of the nominal world, at
+    most 0.22 mm over 44 of the wide world's heaviest objects that it moved 4 cm, where a
+    heavy one moves in jerks too); a block that slides through the fingers sticks and slips
+    on the pads, and the arm's load, and so its lag, jerks with every slip (0.19-0.32 mm over
+    25 wide-world pushes that left the heavy object short of 4 cm, 18 of them above 0.23 mm;
+    ``bench/push_lag_jitter.py``). A
     heavy object beyond the grip then fails the push with that reason instead of ending it as
     if pushed. Like the stall, the cue reads only the arm's encoders and command.
 
