@@ -357,9 +357,9 @@ class Push(TaskBehaviour):
     heavy one moves in jerks too); a block that slides through the fingers sticks and slips
     on the pads, and the arm's load, and so its lag, jerks with every slip (0.19-0.32 mm over
     25 wide-world pushes that left the heavy object short of 4 cm, 18 of them above 0.23 mm;
-    ``bench/push_lag_jitter.py``). A
-    heavy object beyond the grip then fails the push with that reason instead of ending it as
-    if pushed. Like the stall, the cue reads only the arm's encoders and command.
+    ``bench/push_lag_jitter.py``). A heavy object beyond the grip then fails the push with
+    that reason instead of ending it as if pushed. Like the stall, the cue reads only the
+    arm's encoders and command.
 
     - RUNNING while moving; SUCCESS when the motion is done and settled.
     - FAILURE when the goal is out of reach, the move times out, or (with ``contact_drop``
