@@ -25,8 +25,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
-
 #: (world, seeds) measured by default.
 WIDE_SHORT = (60, 75, 85, 103, 129, 132, 142, 184, 237, 239, 265, 273, 301, 306, 354, 359, 380,
               385, 391, 395, 406, 411, 425, 436, 552)
@@ -43,14 +41,15 @@ def measure(job: tuple[str, str, int]) -> dict[str, object]:
     displacement."""
     tree, world, seed = job
     logging.disable(logging.WARNING)
-    from bt_assembly.behaviours.motion import Push
+    from bt_assembly.behaviours.motion import Push, lag_jitter_m
     from bt_assembly.episode import run_episode
 
     seen: list[float] = []
 
     def record(self: Push, lags: list[float]) -> None:
-        if len(lags) >= 3:
-            seen.append(float(np.sqrt(np.mean(np.square(np.diff(lags))))))
+        jitter = lag_jitter_m(lags)
+        if jitter is not None:
+            seen.append(jitter)
 
     Push._check_jitter = record  # measure every push to its end
     result = run_episode(tree, seed, randomization=world)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -317,6 +318,14 @@ class Orient(TaskBehaviour):
 # ----------------------------------------------------------------------------- push
 
 
+def lag_jitter_m(lags: Sequence[float]) -> float | None:
+    """The RMS of a lag's change from one sample to the next (m); None for fewer than three
+    samples (``push``'s ``max_lag_jitter_m``)."""
+    if len(lags) < 3:
+        return None
+    return float(np.sqrt(np.mean(np.square(np.diff(lags)))))
+
+
 class Push(TaskBehaviour):
     """Push the held assembly into the heavy object, straight along a direction for a distance.
 
@@ -511,11 +520,9 @@ class Push(TaskBehaviour):
     def _check_jitter(self, lags: list[float]) -> None:
         """Fail when the lag's change per sample, RMS over the push, exceeds
         ``max_lag_jitter_m`` (the block slid in the fingers; the class docstring)."""
-        if len(lags) < 3:
-            return
-        jitter = float(np.sqrt(np.mean(np.square(np.diff(lags)))))
+        jitter = lag_jitter_m(lags)
         limit = self.param("max_lag_jitter_m")
-        if jitter > limit:
+        if jitter is not None and jitter > limit:
             raise StepFailed(
                 f"the block slid in the fingers instead of pushing: the arm's lag jittered "
                 f"{jitter * 1000:.2f} mm a sample (RMS over {len(lags)} samples), more than "

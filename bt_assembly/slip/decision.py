@@ -61,7 +61,6 @@ class GuardDecision:
 
     Attributes:
         reference_n: the first reading fed since :meth:`reset` (None before it).
-        previous_n: the latest reading checked (None before one).
         step_from_n: the reading the latest force step was measured from (None when the
             latest check found no step).
         noise_n: the grasp's reading noise, once its first window is seen (None before; always
@@ -93,7 +92,6 @@ class GuardDecision:
         self._quiet: list[float] = []
         self._feeds_probability = aggregator_input(aggregator) == PROBABILITY
         self.reference_n: float | None = None
-        self.previous_n: float | None = None
         self.step_from_n: float | None = None
         self._recent: deque[float] = deque(maxlen=step_samples)
         self.probability = math.nan
@@ -105,7 +103,6 @@ class GuardDecision:
         self.detector.reset()
         self.aggregator.reset()
         self.reference_n = None
-        self.previous_n = None
         self.step_from_n = None
         self._recent.clear()
         self.noise_n = None
@@ -145,7 +142,6 @@ class GuardDecision:
         if force_n < self.lost_fraction * self.reference_n \
                 and self.reference_n - force_n > floor:
             return "grasp_lost"
-        self.previous_n = force_n
         step = self.step_fraction * self.reference_n
         recent, self.step_from_n = self._recent, None
         if step > 0 and recent:
